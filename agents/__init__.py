@@ -1,0 +1,1 @@
+"""Vessel agents and their control laws."""

@@ -1,0 +1,42 @@
+"""The `cosim` command: one entry point, one verb per job.
+
+Each verb group lives in its own module exposing `register(subparsers)`; this module only
+assembles them and turns user errors into one-line messages with a non-zero exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from cosim.errors import CosimError
+
+VERB_MODULES = [
+    "cosim.fmu.cli",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cosim", description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+    for module_name in VERB_MODULES:
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except CosimError as error:
+        print(f"cosim: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
