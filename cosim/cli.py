@@ -13,6 +13,8 @@ import sys
 from cosim.errors import CosimError
 
 VERB_MODULES = [
+    "cosim.run_cli",
+    "cosim.config.cli",
     "cosim.fmu.cli",
 ]
 

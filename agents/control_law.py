@@ -1,0 +1,35 @@
+"""What a vessel controller must offer to be hosted by a vessel agent.
+
+The agent knows nothing of the law's mathematics: it hands over the plant's canonical outputs
+and the neighbours' messages, applies the returned inputs, and logs the returned record. A new
+controller plugs in beside the paper's by implementing this protocol and registering a builder
+in `agents.registry`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Protocol
+
+import numpy as np
+
+
+class ControlLaw(Protocol):
+    #: record field name -> length (1 for a scalar); fixed for the whole run.
+    record_fields: Mapping[str, int]
+    #: length of the float64 vector sent to every out-neighbour each tick.
+    message_size: int
+
+    def message(self) -> np.ndarray:
+        """What the neighbours need from this vessel at the current tick."""
+        ...
+
+    def control(
+        self, t: float, outputs: np.ndarray, neighbour_messages: Sequence[np.ndarray]
+    ) -> tuple[np.ndarray, dict[str, float | np.ndarray]]:
+        """Inputs (tau_u, tau_v, tau_r) to hold from t on, and the law's record of tick t."""
+        ...
+
+    def advance(self, h: float) -> None:
+        """Integrate the law's own states over [t, t+h] from what `control` saw at t."""
+        ...

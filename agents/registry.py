@@ -1,0 +1,46 @@
+"""Control laws by name: what `controller.type` in a scenario selects.
+
+Each kind says what its agents record and send (so an orchestrator can decode records
+without hosting any agent), how to build one vessel's law, and how to evaluate the fleet
+as a whole each tick (cooperation errors, composite Lyapunov functions).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from agents.control_law import ControlLaw
+
+if TYPE_CHECKING:
+    from cosim.config import Scenario
+
+
+class FleetEvaluator(Protocol):
+    #: fleet field name -> length
+    fields: Mapping[str, int]
+
+    def evaluate(self, records: Mapping[str, Mapping[str, float | np.ndarray]]) -> dict[str, float | np.ndarray]:
+        """Fleet-wide quantities of one tick from every vessel's record (in vessel order)."""
+        ...
+
+
+@dataclass(frozen=True)
+class LawKind:
+    record_fields: Mapping[str, int]
+    message_size: int
+    build: Callable[["Scenario", int], ControlLaw]
+    fleet: Callable[["Scenario"], FleetEvaluator]
+
+
+def law_kind(name: str) -> LawKind:
+    from agents import cpf_builder
+
+    kinds = {"cpf": cpf_builder.CPF_KIND}
+    try:
+        return kinds[name]
+    except KeyError:
+        raise KeyError(f"unknown controller type {name!r}; known: {', '.join(sorted(kinds))}") from None

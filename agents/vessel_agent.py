@@ -1,0 +1,76 @@
+"""A vessel agent: one plant and one control law, stepped tick by tick by the lockstep protocol.
+
+It is sans-IO (it never touches a network): a transport hands it the neighbours' messages of a
+tick and carries its message and record away. The same object therefore runs in-process and
+inside a Zenoh agent process, which is what makes the two bit-identical.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from agents.control_law import ControlLaw
+from cosim.plant import VESSEL_INPUTS, VESSEL_OUTPUTS, Plant
+from cosim.records import RecordLayout
+
+PLANT_FIELDS = {name: 1 for name in VESSEL_OUTPUTS} | {"tau": len(VESSEL_INPUTS)}
+
+
+def received_field(source: str) -> str:
+    """Record field holding the message received from `source` (what crossed that edge)."""
+    return f"rx.{source}"
+
+
+def record_fields(law_fields: Mapping[str, int], in_neighbours: Sequence[str], message_size: int) -> dict[str, int]:
+    """An agent's full record: plant outputs and inputs, the law's fields, what it received."""
+    fields = dict(PLANT_FIELDS) | dict(law_fields)
+    return fields | {received_field(source): message_size for source in in_neighbours}
+
+
+class VesselAgent:
+    def __init__(
+        self,
+        vessel_id: str,
+        plant: Plant,
+        law: ControlLaw,
+        in_neighbours: Sequence[str],
+        out_neighbours: Sequence[str],
+        step_size: float,
+        final_tick: int,
+        start_time: float = 0.0,
+    ) -> None:
+        self.vessel_id = vessel_id
+        self.in_neighbours = tuple(in_neighbours)
+        self.out_neighbours = tuple(out_neighbours)
+        self.plant = plant
+        self.law = law
+        self.step_size = step_size
+        self.final_tick = final_tick
+        self.start_time = start_time
+        self.layout = RecordLayout(record_fields(law.record_fields, self.in_neighbours, law.message_size))
+        self._outputs = np.array(plant.outputs(), dtype=float)
+
+    def time_of(self, tick: int) -> float:
+        # Multiplying (not accumulating) keeps every tick's time exact and transport-independent.
+        return self.start_time + tick * self.step_size
+
+    def message(self, tick: int) -> bytes:
+        return np.asarray(self.law.message(), dtype="<f8").tobytes()
+
+    def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
+        t = self.time_of(tick)
+        received = [np.frombuffer(inbox[source], dtype="<f8") for source in self.in_neighbours]
+        tau, law_record = self.law.control(t, self._outputs, received)
+        record: dict[str, float | np.ndarray] = dict(zip(VESSEL_OUTPUTS, self._outputs))
+        record["tau"] = tau
+        record.update(law_record)
+        record.update({received_field(s): m for s, m in zip(self.in_neighbours, received)})
+        if tick < self.final_tick:
+            self._outputs[:] = self.plant.step(t, self.step_size, tau)
+            self.law.advance(self.step_size)
+        return self.layout.encode(record)
+
+    def close(self) -> None:
+        self.plant.close()

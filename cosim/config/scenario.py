@@ -1,0 +1,338 @@
+"""The scenario: one validated, immutable description of a run.
+
+Defaults live here (and in the section models this module uses) and nowhere else; they are
+the paper's section-7 values where the paper has one. `Scenario.resolved_vessels()` is what
+the rest of the system consumes: every vessel with fleet defaults merged in and its gains
+resolved to plain numbers.
+"""
+
+from __future__ import annotations
+
+import string
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, BeforeValidator, Field, field_validator, model_validator
+
+from cosim.config import cpf as _cpf  # noqa: F401  (registers the paper's controller)
+from cosim.config.controllers import ControllerField, default_controller
+from cosim.config.fields import (
+    Flag,
+    NonNegativeInt,
+    Number,
+    PositiveInt,
+    PositiveNumber,
+    ScenarioName,
+    StrictModel,
+    Text,
+    VesselId,
+    expected,
+    fixed_list,
+    located,
+    pattern_text,
+)
+from cosim.config.fmu import CANONICAL_OUTPUTS, FmuSpec
+from cosim.config.merge import deep_merge
+from cosim.config.paths import PathSpec, build_path
+from cosim.config.resolved import ResolvedVessel, resolve_fmu
+from cosim.config.yaml_io import dump_yaml
+from cosim.errors import ConfigError
+from cosim.transport.keys import FORBIDDEN_KEY_CHARS
+
+#: Relative tolerance on duration / step being a whole number of steps.
+STEP_TOLERANCE = 1e-9
+LOG_PLACEHOLDERS = ("name", "run_id", "seed")
+
+
+class TimeSpec(StrictModel):
+    """Lockstep clock: macro step h and run length, both in seconds."""
+
+    step: PositiveNumber = 0.1
+    duration: PositiveNumber = 600.0
+
+    @model_validator(mode="after")
+    def _whole_number_of_steps(self) -> TimeSpec:
+        ratio = self.duration / self.step
+        if abs(ratio - round(ratio)) > STEP_TOLERANCE * max(1.0, ratio) or round(ratio) < 1:
+            raise located(
+                f"expected a whole number of steps of {self.step:g} s, "
+                f"got {self.duration:g} s = {ratio:.10g} steps",
+                ("duration",),
+            )
+        return self
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration / self.step)
+
+
+class CurrentSpec(StrictModel):
+    """The true constant ocean current (inertial, m/s): the plant's, unknown to controllers."""
+
+    u_c: Number = 0.0
+    v_c: Number = 0.0
+
+
+class InitialState(StrictModel):
+    """Plant start values: eta = (x, y, psi) inertial, nu_r = (u_r, v_r, r) body, relative."""
+
+    x: Number = 0.0
+    y: Number = 0.0
+    psi: Number = 0.0
+    u_r: Number = 0.0
+    v_r: Number = 0.0
+    r: Number = 0.0
+
+    def values(self) -> tuple[float, ...]:
+        """In canonical output order (x, y, psi, u_r, v_r, r)."""
+        return tuple(getattr(self, name) for name in CANONICAL_OUTPUTS)
+
+
+class InitialController(StrictModel):
+    """Path parameter gamma(0) and its rate; a null rate means R v_L (on speed from the start)."""
+
+    gamma: Number = 0.0
+    gamma_dot: Number | None = None
+
+
+class InitialEstimates(StrictModel):
+    nu_c_hat: fixed_list(2, "a list of 2 numbers (u_c, v_c)")
+    phi_hat: fixed_list(4, "a list of 4 numbers (X_uu, Y_uv, Y_ur, N_rr)")
+
+
+class VesselSettings(StrictModel):
+    """What a vessel entry may state besides its id and path, hence what fleet_defaults may."""
+
+    R: PositiveNumber = 1.0
+    initial: InitialState = Field(default_factory=InitialState)
+    initial_controller: InitialController = Field(default_factory=InitialController)
+    initial_estimates: InitialEstimates | None = None
+    fmu: FmuSpec = Field(default_factory=FmuSpec)
+
+
+class VesselIdentity(StrictModel):
+    id: VesselId
+    path: PathSpec
+
+
+class Vessel(VesselSettings, VesselIdentity):
+    """One vessel, with fleet_defaults already merged in (fields: id, path, then settings)."""
+
+
+def _edge(value: object) -> object:
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 2
+        or not all(isinstance(end, str) for end in value)
+    ):
+        raise expected("an edge [id, id] (a pair of vessel ids)")
+    return value
+
+
+EdgeIds = Annotated[tuple[str, str], BeforeValidator(_edge)]
+
+
+class GraphSpec(StrictModel):
+    """Undirected communication graph: explicit edges, or a named topology over `vessels` in
+    their listed order (star: the first vessel is the hub). To replace an inherited one,
+    set the other key to null."""
+
+    edges: tuple[EdgeIds, ...] | None = None
+    topology: Literal["line", "ring", "star", "complete"] | None = None
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> GraphSpec:
+        if (self.edges is None) == (self.topology is None):
+            raise located("give exactly one of 'edges' or 'topology'")
+        return self
+
+
+def _key_prefix(value: object) -> object:
+    if (
+        not isinstance(value, str)
+        or not value
+        or any(not chunk or FORBIDDEN_KEY_CHARS & set(chunk) for chunk in value.split("/"))
+    ):
+        raise expected("a Zenoh key prefix: '/'-separated chunks without * $ # ?")
+    return value
+
+
+Endpoint = pattern_text(r"[a-z][a-z0-9-]*/\S+", "an endpoint like 'tcp/127.0.0.1:7447'")
+
+
+class ZenohSpec(StrictModel):
+    prefix: Annotated[str, BeforeValidator(_key_prefix)] = "cosim"
+    mode: Literal["peer", "client", "router"] = "peer"
+    listen: tuple[Endpoint, ...] = ()
+    connect: tuple[Endpoint, ...] = ()
+    multicast_scouting: Flag = False
+
+
+class TransportSpec(StrictModel):
+    kind: Literal["inprocess", "zenoh"] = "inprocess"
+    deadline: PositiveNumber = 10.0
+    zenoh: ZenohSpec = Field(default_factory=ZenohSpec)
+
+    @model_validator(mode="after")
+    def _client_can_reach_router(self) -> TransportSpec:
+        z = self.zenoh
+        if self.kind == "zenoh" and z.mode == "client" and not z.connect and not z.multicast_scouting:
+            raise located(
+                "expected a router endpoint for a zenoh client (multicast scouting is off)",
+                ("zenoh", "connect"),
+            )
+        return self
+
+
+class LogSpec(StrictModel):
+    """Where the MCAP log goes: relative to the working directory of the run."""
+
+    path: Text = "runs/{name}-{run_id}.mcap"
+    flush_every: PositiveInt = 1
+    figures: Flag = True
+
+    @field_validator("path")
+    @classmethod
+    def _known_placeholders(cls, value: str) -> str:
+        allowed = ", ".join("{" + name + "}" for name in LOG_PLACEHOLDERS)
+        try:
+            fields = [field for _, field, _, _ in string.Formatter().parse(value) if field is not None]
+        except ValueError:
+            raise expected(f"a file name with placeholders {allowed}") from None
+        if not value or any(field not in LOG_PLACEHOLDERS for field in fields):
+            raise expected(f"a file name with placeholders {allowed}")
+        return value
+
+    def format(self, name: str, run_id: str, seed: int) -> Path:
+        return Path(self.path.format(name=name, run_id=run_id, seed=seed))
+
+
+class Scenario(StrictModel):
+    name: ScenarioName
+    description: Text = ""
+    seed: NonNegativeInt = 0
+    time: TimeSpec = Field(default_factory=TimeSpec)
+    current: CurrentSpec = Field(default_factory=CurrentSpec)
+    fleet_defaults: VesselSettings = Field(default_factory=VesselSettings)
+    vessels: tuple[Vessel, ...]
+    graph: GraphSpec = Field(default_factory=lambda: GraphSpec(topology="line"))
+    controller: ControllerField = Field(default_factory=default_controller)
+    transport: TransportSpec = Field(default_factory=TransportSpec)
+    log: LogSpec = Field(default_factory=LogSpec)
+
+    @classmethod
+    def _normalise_input(cls, data: Any) -> Any:
+        """Lay fleet_defaults under every vessel entry (deep merge; the vessel's keys win)."""
+        if not isinstance(data, Mapping) or not isinstance(data.get("vessels"), (list, tuple)):
+            return data
+        defaults = data.get("fleet_defaults", {})
+        if isinstance(defaults, BaseModel):
+            defaults = defaults.model_dump()
+        if not isinstance(defaults, Mapping):
+            return data
+        merged = dict(data)
+        merged["vessels"] = [
+            deep_merge(defaults, vessel) if isinstance(vessel, Mapping) else vessel
+            for vessel in data["vessels"]
+        ]
+        return merged
+
+    @field_validator("vessels", mode="before")
+    @classmethod
+    def _at_least_one(cls, value: Any) -> Any:
+        if isinstance(value, (list, tuple)) and not value:
+            raise expected("a list of at least one vessel")
+        return value
+
+    @model_validator(mode="after")
+    def _fleet_is_consistent(self) -> Scenario:
+        ids = [vessel.id for vessel in self.vessels]
+        first: dict[str, int] = {}
+        for index, vessel_id in enumerate(ids):
+            if vessel_id in first:
+                raise located(
+                    f"duplicate vessel id {vessel_id!r} (also vessels[{first[vessel_id]}].id)",
+                    ("vessels", index, "id"),
+                )
+            first[vessel_id] = index
+        self._check_graph(ids)
+        for index, vessel in enumerate(self.vessels):
+            try:
+                build_path(vessel.path)
+            except ConfigError as error:
+                raise located(str(error), ("vessels", index, "path")) from None
+        self.controller.check_fleet(self)
+        return self
+
+    def _check_graph(self, ids: list[str]) -> None:
+        if self.graph.edges is None:
+            from agents.cpf.graph import topology_edges
+
+            try:
+                topology_edges(self.graph.topology, len(ids))
+            except ConfigError as error:
+                raise located(str(error), ("graph", "topology")) from None
+            return
+        seen: dict[frozenset[str], int] = {}
+        for index, (a, b) in enumerate(self.graph.edges):
+            at = ("graph", "edges", index)
+            for end in (a, b):
+                if end not in ids:
+                    raise located(
+                        f"unknown vessel id {end!r} (the vessels are {', '.join(ids)})", at
+                    )
+            if a == b:
+                raise located(f"self-loop: an edge joins two different vessels, got [{a}, {a}]", at)
+            pair = frozenset((a, b))
+            if pair in seen:
+                raise located(f"duplicate edge {a}-{b} (same as graph.edges[{seen[pair]}])", at)
+            seen[pair] = index
+
+    @property
+    def steps(self) -> int:
+        """Number of macro steps of the run."""
+        return self.time.steps
+
+    def edge_indices(self) -> list[tuple[int, int]]:
+        """Undirected edges as (i, j), i < j, over the order of `vessels`."""
+        if self.graph.edges is None:
+            from agents.cpf.graph import topology_edges
+
+            return topology_edges(self.graph.topology, len(self.vessels))
+        index = {vessel.id: i for i, vessel in enumerate(self.vessels)}
+        pairs = ((index[a], index[b]) for a, b in self.graph.edges)
+        return [(min(i, j), max(i, j)) for i, j in pairs]
+
+    def resolved_vessels(self) -> list[ResolvedVessel]:
+        edges = self.edge_indices()
+        resolved = []
+        for i, vessel in enumerate(self.vessels):
+            neighbours = sorted({j for a, b in edges for j in (a, b) if i in (a, b) and j != i})
+            resolved.append(
+                ResolvedVessel(
+                    index=i,
+                    id=vessel.id,
+                    path=vessel.path,
+                    R=vessel.R,
+                    initial=vessel.initial,
+                    fmu=resolve_fmu(vessel.fmu, self.current.u_c, self.current.v_c),
+                    neighbours=tuple(neighbours),
+                    controller=self.controller.vessel_settings(self, i),
+                )
+            )
+        return resolved
+
+    def log_path(self, run_id: str) -> Path:
+        return self.log.format(self.name, run_id, self.seed)
+
+    def to_yaml(self) -> str:
+        """The fully resolved scenario (extends, overrides and defaults applied) as YAML that
+        `load_scenario` reads back to an equal Scenario: a log carries it to reproduce its run."""
+        data = self.model_dump(mode="json")
+        data["graph"] = {key: value for key, value in data["graph"].items() if value is not None}
+        header = (
+            f"# Scenario {self.name!r}, fully resolved: extends, overrides and every default\n"
+            "# applied. FMU file paths are absolute.\n"
+        )
+        return header + dump_yaml(data)

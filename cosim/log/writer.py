@@ -1,0 +1,459 @@
+"""Write one run to one MCAP file: the scenario, every vessel's record per step, the network's
+traffic, and Foxglove channels that show the fleet moving.
+
+Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks end only
+where a step ends, and every `flush_every` steps the chunk is finished and handed to the OS, so
+a killed run leaves a file whose linear scan recovers every step up to the last flush.
+`finish_on_signals` turns SIGTERM/SIGINT into a clean close (summary and footer written).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import threading
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from cosim import __version__
+from cosim.errors import CosimError
+from cosim.log import foxglove, schemas, topics
+
+LIBRARY = f"cosim-fleet {__version__}"
+JSON = "json"
+JSONSCHEMA = "jsonschema"
+
+_POSE_FIELDS = ("x", "y", "psi")
+_RESERVED_FIELDS = ("tick", "t")
+_STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+# Larger than any chunk can grow: the mcap writer must never cut a chunk in the middle of a
+# step, chunks end only in `_flush`.
+_UNBOUNDED_CHUNK = 2**62
+# Chunks hold one or a few steps (a few kB of JSON each): lz4 halves them and is the cheapest
+# per chunk (zstd shrinks them a little more but costs ~20 % more write time per step).
+_COMPRESSION = CompressionType.LZ4
+
+_encoder = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
+
+Value = float | np.ndarray
+Record = Mapping[str, Value]
+
+
+def _finite_or_null(item: Any) -> Any:
+    if isinstance(item, float):
+        return item if math.isfinite(item) else None
+    if isinstance(item, dict):
+        return {key: _finite_or_null(value) for key, value in item.items()}
+    if isinstance(item, list):
+        return [_finite_or_null(value) for value in item]
+    return item
+
+
+def _to_json(message: dict[str, Any]) -> bytes:
+    """Compact JSON; float repr round-trips float64 exactly.
+
+    JSON has no NaN or infinity (and Foxglove's parser rejects them), so a non-finite value
+    is written as null; the reader turns null back into NaN.
+    """
+    try:
+        return _encoder.encode(message).encode()
+    except ValueError:
+        return _encoder.encode(_finite_or_null(message)).encode()
+
+
+def _field_value(owner: str, name: str, length: int, value: Value) -> float | list[float]:
+    if length == 1:
+        return float(value)
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (length,):
+        raise ValueError(f"{owner}: field {name!r} has shape {array.shape}, expected ({length},)")
+    return array.tolist()
+
+
+def _stop_exception(signum: int) -> BaseException:
+    if signum == signal.SIGINT:
+        return KeyboardInterrupt()
+    return SystemExit(128 + signum)
+
+
+@dataclass(frozen=True)
+class _VesselChannels:
+    vessel_id: str
+    frame: str
+    color: dict[str, float]
+    record_channel: int
+
+
+@dataclass(frozen=True)
+class _EdgeChannel:
+    rank: int
+    channel: int
+
+
+def _check_fields(owner: str, fields: Mapping[str, int]) -> dict[str, int]:
+    for name, length in fields.items():
+        if name in _RESERVED_FIELDS:
+            raise ValueError(f"{owner}: field name {name!r} is reserved for the step itself")
+        if not isinstance(length, int) or length < 1:
+            raise ValueError(f"{owner}: field {name!r} has length {length!r}, expected an integer >= 1")
+    return dict(fields)
+
+
+class RunLogWriter:
+    """One run's MCAP log. Use as a context manager: leaving the block finishes the file, and
+    an exception that ends the block is recorded on `/run/events` first."""
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        run_id: str,
+        scenario_name: str,
+        scenario_yaml: str,
+        seed: int,
+        vessel_ids: Sequence[str],
+        edges: Sequence[tuple[str, str]],
+        vessel_fields: Mapping[str, int],
+        fleet_fields: Mapping[str, int],
+        paths: Mapping[str, np.ndarray],
+        edge_payload_length: int = 1,
+        flush_every: int = 1,
+    ) -> None:
+        self.path = Path(path)
+        self._vessel_ids = self._check_vessel_ids(vessel_ids)
+        self._vessel_fields = _check_fields("vessel_fields", vessel_fields)
+        for name in _POSE_FIELDS:
+            if self._vessel_fields.get(name) != 1:
+                raise ValueError(f"vessel_fields: needs scalar field {name!r} (the pose drawn in Foxglove)")
+        self._fleet_fields = _check_fields("fleet_fields", fleet_fields)
+        self._edge_list = self._check_edges(edges)
+        self._paths = self._check_paths(paths)
+        if edge_payload_length < 1:
+            raise ValueError(f"edge_payload_length is {edge_payload_length}, expected >= 1")
+        if flush_every < 1:
+            raise ValueError(f"flush_every is {flush_every}, expected >= 1")
+        self._payload_length = edge_payload_length
+        self._flush_every = flush_every
+
+        self._closed = False
+        self._busy = False
+        self._stop_signal: int | None = None
+        self._stop_pending = False
+        self._last_tick = -1
+        self._last_log_time = 0
+        self._steps_since_flush = 0
+
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream = open(self.path, "wb")
+        except OSError as error:
+            raise CosimError(f"{self.path}: cannot create the run log ({error.strerror})") from error
+        try:
+            self._mcap = Writer(self._stream, chunk_size=_UNBOUNDED_CHUNK, compression=_COMPRESSION)
+            self._mcap.start(profile="", library=LIBRARY)
+            self._write_preamble(run_id, scenario_name, scenario_yaml, seed)
+        except BaseException:
+            self._closed = True
+            self._stream.close()
+            raise
+
+    # -- validation -------------------------------------------------------------------------
+
+    @staticmethod
+    def _check_vessel_ids(vessel_ids: Sequence[str]) -> list[str]:
+        ids = list(vessel_ids)
+        if not ids:
+            raise ValueError("vessel_ids is empty")
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"vessel_ids {ids} has duplicates")
+        for vessel_id in ids:
+            if not topics.VESSEL_ID_PATTERN.fullmatch(vessel_id):
+                raise ValueError(f"vessel id {vessel_id!r}: expected letters, digits, '_' or '-'")
+        return ids
+
+    def _check_edges(self, edges: Sequence[tuple[str, str]]) -> list[tuple[str, str]]:
+        rank = {vessel_id: index for index, vessel_id in enumerate(self._vessel_ids)}
+        checked: set[tuple[str, str]] = set()
+        for source, destination in edges:
+            if source not in rank or destination not in rank:
+                raise ValueError(f"edge {source!r} -> {destination!r}: unknown vessel")
+            if source == destination or (source, destination) in checked:
+                raise ValueError(f"edge {source!r} -> {destination!r}: a self-loop or a duplicate")
+            checked.add((source, destination))
+        return sorted(checked, key=lambda edge: (rank[edge[0]], rank[edge[1]]))
+
+    def _check_paths(self, paths: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if set(paths) != set(self._vessel_ids):
+            raise ValueError(f"paths are given for {sorted(paths)}, expected one per vessel {self._vessel_ids}")
+        checked = {}
+        for vessel_id in self._vessel_ids:
+            points = np.asarray(paths[vessel_id], dtype=np.float64)
+            if points.ndim != 2 or points.shape[1] != 2 or len(points) < 2:
+                raise ValueError(f"path of vessel {vessel_id!r} has shape {points.shape}, expected (N >= 2, 2)")
+            checked[vessel_id] = points
+        return checked
+
+    # -- opening ----------------------------------------------------------------------------
+
+    def _schema(self, schema: dict[str, Any]) -> int:
+        return self._mcap.register_schema(schema["title"], JSONSCHEMA, json.dumps(schema).encode())
+
+    def _write_preamble(self, run_id: str, scenario_name: str, scenario_yaml: str, seed: int) -> None:
+        """What a log needs to reproduce and show its run, flushed before the first step."""
+        self._mcap.add_attachment(
+            create_time=0,
+            log_time=0,
+            name=topics.SCENARIO_ATTACHMENT,
+            media_type=topics.SCENARIO_MEDIA_TYPE,
+            data=scenario_yaml.encode(),
+        )
+        self._mcap.add_metadata(
+            topics.RUN_METADATA,
+            {"run_id": run_id, "scenario_name": scenario_name, "seed": str(seed), "created_by": LIBRARY},
+        )
+        self._mcap.add_metadata(
+            topics.LAYOUT_METADATA,
+            {
+                "format_version": topics.FORMAT_VERSION,
+                "vessel_ids": json.dumps(self._vessel_ids),
+                "edges": json.dumps(self._edge_list),
+                "vessel_fields": json.dumps(self._vessel_fields),
+                "fleet_fields": json.dumps(self._fleet_fields),
+                "edge_payload_length": str(self._payload_length),
+            },
+        )
+
+        register = self._mcap.register_channel
+        record_schema = self._schema(schemas.vessel_record(self._vessel_fields))
+        self._vessels = [
+            _VesselChannels(
+                vessel_id=vessel_id,
+                frame=topics.vessel_frame(vessel_id),
+                color=foxglove.vessel_color(index),
+                record_channel=register(topics.vessel_record_topic(vessel_id), JSON, record_schema),
+            )
+            for index, vessel_id in enumerate(self._vessel_ids)
+        ]
+        self._tf_channel = register(topics.TF_TOPIC, JSON, self._schema(schemas.FRAME_TRANSFORM))
+        scene_schema = self._schema(schemas.SCENE_UPDATE)
+        self._scene_channel = register(topics.SCENE_VESSELS_TOPIC, JSON, scene_schema)
+        paths_channel = register(topics.SCENE_PATHS_TOPIC, JSON, scene_schema)
+        self._fleet_channel = register(topics.FLEET_TOPIC, JSON, self._schema(schemas.fleet_record(self._fleet_fields)))
+        self._events_channel = register(topics.EVENTS_TOPIC, JSON, self._schema(schemas.LOG))
+        edge_schema = self._schema(schemas.edge_message(self._payload_length))
+        self._edges = {
+            edge: _EdgeChannel(rank=rank, channel=register(topics.edge_topic(*edge), JSON, edge_schema))
+            for rank, edge in enumerate(self._edge_list)
+        }
+
+        start = foxglove.stamp(0)
+        entities = [
+            foxglove.path_entity(start, topics.WORLD_FRAME, vessel.vessel_id, vessel.color, self._paths[vessel.vessel_id])
+            for vessel in self._vessels
+        ]
+        self._mcap.add_message(paths_channel, 0, _to_json(foxglove.scene_update(entities)), 0)
+        self._flush()
+
+    # -- steps ------------------------------------------------------------------------------
+
+    def _record(self, owner: str, fields: dict[str, int], values: Record, tick: int, t: float) -> dict[str, Any]:
+        if len(values) != len(fields) or any(name not in fields for name in values):
+            extra = sorted(set(values) - set(fields))
+            missing = sorted(set(fields) - set(values))
+            raise ValueError(f"{owner} record: undeclared fields {extra}, missing fields {missing}")
+        message: dict[str, Any] = {"tick": tick, "t": t}
+        for name, length in fields.items():
+            message[name] = _field_value(owner, name, length, values[name])
+        return message
+
+    def write_step(
+        self,
+        tick: int,
+        t: float,
+        vessels: Mapping[str, Record],
+        fleet: Record,
+        edge_messages: Sequence[tuple[str, str, int, Value]] = (),
+    ) -> None:
+        """Log one lockstep step, in a fixed order: per vessel its record and its transform,
+        the scene, the fleet record, then the edge messages in edge order."""
+        self._busy = True
+        try:
+            self._write_step(int(tick), float(t), vessels, fleet, edge_messages)
+        finally:
+            self._busy = False
+        self._raise_pending_stop()
+
+    def _write_step(
+        self,
+        tick: int,
+        t: float,
+        vessels: Mapping[str, Record],
+        fleet: Record,
+        edge_messages: Sequence[tuple[str, str, int, Value]],
+    ) -> None:
+        if self._closed:
+            raise ValueError(f"{self.path}: write_step after close")
+        if tick <= self._last_tick:
+            raise ValueError(f"write_step: tick {tick} does not follow tick {self._last_tick}")
+        if not t >= 0.0:
+            raise ValueError(f"write_step: simulation time {t} is not >= 0")
+        if len(vessels) != len(self._vessels):
+            raise ValueError(f"write_step: records for {sorted(vessels)}, expected {self._vessel_ids}")
+        log_time = round(t * 1e9)
+        stamp = foxglove.stamp(log_time)
+
+        # Encode the whole step before adding any of it, so a bad record leaves no half step.
+        payloads: list[tuple[int, bytes]] = []
+        entities = []
+        for vessel in self._vessels:
+            values = vessels.get(vessel.vessel_id)
+            if values is None:
+                raise ValueError(f"write_step: no record for vessel {vessel.vessel_id!r}")
+            record = self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t)
+            x, y, psi = record["x"], record["y"], record["psi"]
+            payloads.append((vessel.record_channel, _to_json(record)))
+            transform = foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, x, y, psi)
+            payloads.append((self._tf_channel, _to_json(transform)))
+            entities.append(foxglove.vessel_entity(stamp, topics.WORLD_FRAME, vessel.vessel_id, vessel.color, x, y, psi))
+        payloads.append((self._scene_channel, _to_json(foxglove.scene_update(entities))))
+        payloads.append((self._fleet_channel, _to_json(self._record("fleet", self._fleet_fields, fleet, tick, t))))
+
+        edge_payloads = []
+        for source, destination, tick_sent, value in edge_messages:
+            edge = self._edges.get((source, destination))
+            if edge is None:
+                raise ValueError(f"edge message {source!r} -> {destination!r}: not an edge of the graph")
+            owner = f"edge {source!r} -> {destination!r}"
+            message = {
+                "tick": tick,
+                "t": t,
+                "tick_sent": int(tick_sent),
+                "value": _field_value(owner, "value", self._payload_length, value),
+            }
+            edge_payloads.append((edge.rank, message["tick_sent"], edge.channel, _to_json(message)))
+        edge_payloads.sort(key=lambda item: item[:2])
+        payloads.extend((channel, data) for _, _, channel, data in edge_payloads)
+
+        add = self._mcap.add_message
+        for channel, data in payloads:
+            add(channel, log_time, data, log_time, tick)
+        self._last_tick = tick
+        self._last_log_time = log_time
+        self._steps_since_flush += 1
+        if self._steps_since_flush >= self._flush_every:
+            self._flush()
+
+    def _flush(self) -> None:
+        """End the chunk and hand the bytes to the OS: enough to survive a killed process."""
+        self._mcap.flush()
+        self._steps_since_flush = 0
+
+    # -- faults and closing -----------------------------------------------------------------
+
+    def _note(self, message: str) -> None:
+        stamp = foxglove.stamp(self._last_log_time)
+        entry = foxglove.log_entry(stamp, foxglove.LOG_ERROR, message, LIBRARY)
+        self._mcap.add_message(self._events_channel, self._last_log_time, _to_json(entry), self._last_log_time)
+        self._flush()
+
+    def note_fault(self, message: str) -> None:
+        """Record on `/run/events` (foxglove.Log, level ERROR) why the run ends early."""
+        self._busy = True
+        try:
+            if self._closed:
+                raise ValueError(f"{self.path}: note_fault after close")
+            self._note(message)
+        finally:
+            self._busy = False
+        self._raise_pending_stop()
+
+    def _finish(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._mcap.finish()
+        finally:
+            self._stream.close()
+
+    def close(self) -> None:
+        """Write the summary and footer; the file is then complete. Closing twice is harmless."""
+        self._busy = True
+        try:
+            self._finish()
+        finally:
+            self._busy = False
+        self._raise_pending_stop()
+
+    def __enter__(self) -> RunLogWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, traceback: TracebackType | None
+    ) -> None:
+        if exc is None:
+            self.close()
+            return
+        self._busy = True
+        try:
+            if not self._closed:
+                try:
+                    self._note(self._ending(exc))
+                finally:
+                    self._finish()
+        finally:
+            self._busy = False
+            # The run is already ending with `exc`; a stop signal that arrived meanwhile adds nothing.
+            self._stop_pending = False
+
+    def _ending(self, exc: BaseException) -> str:
+        if self._stop_signal is not None:
+            return f"run stopped by {signal.Signals(self._stop_signal).name}"
+        return f"run ended by {type(exc).__name__}: {exc}"
+
+    # -- signals ----------------------------------------------------------------------------
+
+    def _on_stop_signal(self, signum: int) -> None:
+        """Stop the run now, unless the writer is inside a step: then at the step's end, so
+        the file never holds half a step or a half-built chunk."""
+        self._stop_signal = signum
+        if self._busy:
+            self._stop_pending = True
+            return
+        raise _stop_exception(signum)
+
+    def _raise_pending_stop(self) -> None:
+        if self._stop_pending and self._stop_signal is not None:
+            self._stop_pending = False
+            raise _stop_exception(self._stop_signal)
+
+
+@contextmanager
+def finish_on_signals(writer: RunLogWriter) -> Iterator[RunLogWriter]:
+    """Within the block, SIGTERM raises SystemExit(143) and SIGINT KeyboardInterrupt in the main
+    thread (deferred to the end of a step being written), so the writer's with-block closes the
+    file cleanly. Previous handlers are restored on exit. Off the main thread, which never
+    receives signals in Python, it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield writer
+        return
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        writer._on_stop_signal(signum)
+
+    previous = {signum: signal.getsignal(signum) for signum in _STOP_SIGNALS}
+    for signum in _STOP_SIGNALS:
+        signal.signal(signum, stop)
+    try:
+        yield writer
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)

@@ -1,0 +1,440 @@
+"""Thin access to one FMU instance (FMI 2.0 or 3.0, model exchange or co-simulation).
+
+fmpy's FMU2Model/FMU3Model/FMU2Slave/FMU3Slave load the binary, instantiate and set up;
+every FMI status is checked here and turned into an FmuError that carries the FMU's own
+last log message. For the calls made many times per macro step this module also exposes
+the raw ctypes function pointers (no argtypes, so no per-call conversion) together with
+preallocated arguments: the integrators call them directly.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from abc import ABC, abstractmethod
+from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import fmpy
+import numpy as np
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Model, FMU2Slave
+from fmpy.fmi3 import FMU3Model, FMU3Slave
+from fmpy.model_description import ModelVariable
+
+from cosim.errors import FmuError
+from cosim.plant.description import FmuDescription
+from cosim.plant.fmu_log import Fmi2Callbacks, FmuLog, fmi3_logger, status_name
+
+RawFunction = Callable[..., int]
+_WARNING = 1
+
+_FMI2_TYPE_SETTERS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
+_FMI3_FLOATS = ("Float64", "Float32")
+_FMI3_INTS = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+
+
+class RealBlock:
+    """Value references and a value buffer for one batch of real variables."""
+
+    def __init__(self, value_references: Sequence[int]) -> None:
+        n = len(value_references)
+        self.count = n
+        self.vrs = (c_uint * n)(*value_references)
+        self.values = (c_double * n)()
+        self.n = c_size_t(n)
+        # numpy view sharing the buffer: the FMU writes, the plant reads without a copy
+        self.view = np.frombuffer(self.values, dtype=np.float64) if n else np.zeros(0)
+
+
+@dataclass(frozen=True)
+class MeRawCalls:
+    """Raw model-exchange functions; each takes ``(instance, ...)`` and returns a status."""
+
+    set_time: RawFunction  # (c, c_double)
+    set_states: RawFunction  # (c, x, nx)
+    get_states: RawFunction  # (c, x, nx)
+    get_derivatives: RawFunction  # (c, dx, nx)
+    get_event_indicators: RawFunction  # (c, z, nz)
+    completed_step: RawFunction  # (c, no_set_prior, byref(enter), byref(terminate))
+    names: dict[str, str]  # role -> the FMI function's name, for error messages
+
+
+@dataclass(frozen=True)
+class EventUpdate:
+    """Result of one newDiscreteStates / updateDiscreteStates call."""
+
+    needs_more: bool
+    terminate: bool
+    states_changed: bool
+    next_time: float | None
+
+
+class FmiAccess(ABC):
+    """One instantiated FMU. Subclasses fill in what differs between FMI 2 and FMI 3."""
+
+    version: int
+    _classes: dict[str, type]
+    _me_names: dict[str, str]
+    _set_real_name: str
+    _get_real_name: str
+
+    def __init__(self, description: FmuDescription, instance_name: str) -> None:
+        self.description = description
+        self.path = description.path
+        self.kind = description.kind
+        self.log = FmuLog(f"{description.path.name}:{instance_name}")
+        self.failed = False
+        self.time = c_double(0.0)  # the time last given to the FMU, named in error messages
+        self.c = c_void_p()  # the instance, as a ctypes value so raw calls pass it unconverted
+        self._instantiated = False
+        self._unzipped = Path(tempfile.mkdtemp(prefix="cosim-fmu-"))
+        try:
+            fmpy.extract(description.path, unzipdir=self._unzipped)
+            cls = self._classes[self.kind]
+            self.fmu = cls(
+                guid=description.model.guid,
+                unzipDirectory=str(self._unzipped),
+                modelIdentifier=description.model_identifier,
+                instanceName=instance_name,
+            )
+        except Exception as error:
+            shutil.rmtree(self._unzipped, ignore_errors=True)
+            raise FmuError(f"{self.path}: cannot load its binary: {error}") from None
+        dll = self.fmu.dll
+        self._set_real: RawFunction = dll[self._set_real_name]
+        self._get_real: RawFunction = dll[self._get_real_name]
+        nx = description.state_count if self.kind == "me" else 0
+        nz = description.event_indicator_count if self.kind == "me" else 0
+        self.nx, self.nz = nx, nz
+        self.x = (c_double * nx)()
+        self.dx = (c_double * nx)()
+        self.z = (c_double * nz)()
+        self.nx_c = c_size_t(nx)
+        self.nz_c = c_size_t(nz)
+        if self.kind == "me":
+            self.raw = MeRawCalls(**{role: dll[name] for role, name in self._me_names.items()},
+                                  names=dict(self._me_names))
+
+    # -- status handling -------------------------------------------------------------
+
+    def error(self, function: str, status: int) -> FmuError:
+        self.failed = True
+        message = self.log.last_message() or "(the FMU logged no message)"
+        return FmuError(
+            f"{self.path}: {function} returned {status_name(status)} at t={self.time.value:.9g}: {message}"
+        )
+
+    def check(self, status: int, function: str) -> None:
+        """Raise on any status worse than Warning (Warnings are in the FMU's log already)."""
+        if status > _WARNING:
+            raise self.error(function, status)
+
+    def _call(self, method: Callable[..., Any], *args: Any) -> Any:
+        """Call an fmpy wrapper, turning its exception into our FmuError."""
+        try:
+            return method(*args)
+        except FMICallException as failure:
+            raise self.error(failure.function, failure.status) from None
+
+    # -- real-valued batches (the ports), raw ------------------------------------------
+
+    @abstractmethod
+    def write_reals(self, block: RealBlock) -> None:
+        """Give the FMU the block's values (one raw call)."""
+
+    @abstractmethod
+    def read_reals(self, block: RealBlock) -> None:
+        """Fill the block's values from the FMU (one raw call)."""
+
+    # -- set-up ----------------------------------------------------------------------
+
+    @abstractmethod
+    def initialize(self, start_time: float, values: Sequence[tuple[ModelVariable, float]]) -> None:
+        """Instantiate, set parameters and start values, and leave initialization mode."""
+
+    def set_value(self, variable: ModelVariable, value: float) -> None:
+        setter, converted = self._typed(variable, value)
+        self._call(getattr(self.fmu, "set" + setter), [variable.valueReference], [converted])
+
+    def get_value(self, variable: ModelVariable) -> float | int | bool:
+        getter, _ = self._typed(variable, 0)
+        return self._call(getattr(self.fmu, "get" + getter), [variable.valueReference])[0]
+
+    @abstractmethod
+    def _typed(self, variable: ModelVariable, value: float) -> tuple[str, float | int | bool]:
+        """The fmpy accessor suffix for the variable's type, and ``value`` converted to it."""
+
+    def _convert(self, variable: ModelVariable, value: float, kind: str) -> float | int | bool:
+        if kind == "float":
+            return float(value)
+        if kind == "bool":
+            if value not in (0, 1):
+                raise FmuError(f"{self.path}: variable {variable.name!r} is Boolean; got {value!r}")
+            return bool(value)
+        if float(value) != int(value):
+            raise FmuError(f"{self.path}: variable {variable.name!r} is {variable.type}; got {value!r}")
+        return int(value)
+
+    # -- model exchange --------------------------------------------------------------
+
+    def set_time(self, t: float) -> None:
+        self.time.value = t
+        self.check(self.raw.set_time(self.c, self.time), self.raw.names["set_time"])
+
+    def write_states(self) -> None:
+        self.check(self.raw.set_states(self.c, self.x, self.nx_c), self.raw.names["set_states"])
+
+    def read_states(self) -> None:
+        self.check(self.raw.get_states(self.c, self.x, self.nx_c), self.raw.names["get_states"])
+
+    def read_derivatives(self) -> None:
+        self.check(
+            self.raw.get_derivatives(self.c, self.dx, self.nx_c), self.raw.names["get_derivatives"]
+        )
+
+    def read_event_indicators(self) -> None:
+        if self.nz:
+            self.check(
+                self.raw.get_event_indicators(self.c, self.z, self.nz_c),
+                self.raw.names["get_event_indicators"],
+            )
+
+    @abstractmethod
+    def completed_step(self) -> tuple[bool, bool]:
+        """(enter event mode, terminate) after an accepted integrator step."""
+
+    def nominals(self, buffer: Any, n: int) -> None:
+        self._call(self.fmu.getNominalsOfContinuousStates, buffer, n)
+
+    def enter_event_mode(self) -> None:
+        self._call(self.fmu.enterEventMode)
+
+    @abstractmethod
+    def update_discrete_states(self) -> EventUpdate:
+        """One step of the event iteration (fmi2NewDiscreteStates / fmi3UpdateDiscreteStates)."""
+
+    def enter_continuous_time_mode(self) -> None:
+        self._call(self.fmu.enterContinuousTimeMode)
+
+    # -- co-simulation ---------------------------------------------------------------
+
+    @abstractmethod
+    def do_step(self, t: float, h: float) -> None:
+        """Advance a co-simulation FMU from ``t`` by ``h``."""
+
+    # -- FMU state -------------------------------------------------------------------
+
+    def _require_state_support(self, serialize: bool) -> None:
+        capability = "canSerializeFMUstate" if serialize else "canGetAndSetFMUstate"
+        if not getattr(self.description.interface, capability):
+            raise FmuError(f"{self.path}: the FMU does not declare {capability}")
+
+    def get_fmu_state(self) -> c_void_p:
+        self._require_state_support(serialize=False)
+        return self._call(self.fmu.getFMUState)
+
+    def set_fmu_state(self, state: c_void_p) -> None:
+        self._call(self.fmu.setFMUState, state)
+
+    def free_fmu_state(self, state: c_void_p) -> None:
+        self._call(self.fmu.freeFMUState, state)
+
+    def serialize_fmu_state(self, state: c_void_p) -> bytes:
+        self._require_state_support(serialize=True)
+        return self._call(self.fmu.serializeFMUState, state)
+
+    def deserialize_fmu_state(self, data: bytes) -> c_void_p:
+        self._require_state_support(serialize=True)
+        return self._call(self.fmu.deserializeFMUState, data)
+
+    # -- tear-down -------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Terminate (unless the FMU failed), free the instance, unload, delete the files."""
+        try:
+            if self._instantiated:
+                self._instantiated = False
+                if not self.failed:
+                    self._call(self.fmu.terminate)
+                self.fmu.freeInstance()
+        finally:
+            self._release_callbacks()
+            shutil.rmtree(self._unzipped, ignore_errors=True)
+
+    def _release_callbacks(self) -> None:
+        """Forget the logger hooks of this instance."""
+
+
+class Fmi2Access(FmiAccess):
+    version = 2
+    _classes = {"me": FMU2Model, "cs": FMU2Slave}
+    _me_names = {
+        "set_time": "fmi2SetTime",
+        "set_states": "fmi2SetContinuousStates",
+        "get_states": "fmi2GetContinuousStates",
+        "get_derivatives": "fmi2GetDerivatives",
+        "get_event_indicators": "fmi2GetEventIndicators",
+        "completed_step": "fmi2CompletedIntegratorStep",
+    }
+    _set_real_name = "fmi2SetReal"
+    _get_real_name = "fmi2GetReal"
+
+    def __init__(self, description: FmuDescription, instance_name: str) -> None:
+        super().__init__(description, instance_name)
+        self._callbacks = Fmi2Callbacks(self.log)
+        self.no_set_prior = c_int(0)
+        self.enter_flag = c_int(0)
+        self.terminate_flag = c_int(0)
+        self.completed_args = (self.no_set_prior, byref(self.enter_flag), byref(self.terminate_flag))
+        self._do_step: RawFunction = self.fmu.dll["fmi2DoStep"]
+        self._step_size = c_double(0.0)
+
+    def write_reals(self, block: RealBlock) -> None:
+        status = self._set_real(self.c, block.vrs, block.n, block.values)
+        if status:
+            self.check(status, "fmi2SetReal")
+
+    def read_reals(self, block: RealBlock) -> None:
+        status = self._get_real(self.c, block.vrs, block.n, block.values)
+        if status:
+            self.check(status, "fmi2GetReal")
+
+    def initialize(self, start_time: float, values: Sequence[tuple[ModelVariable, float]]) -> None:
+        self.time.value = start_time
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks.struct)
+        except FMICallException as failure:
+            raise self.error(failure.function, failure.status) from None
+        except Exception:
+            raise self.error("fmi2Instantiate", 3) from None
+        self._instantiated = True
+        self.c.value = self.fmu.component
+        self._call(self.fmu.setupExperiment, None, start_time)
+        for variable, value in values:
+            self.set_value(variable, value)
+        self._call(self.fmu.enterInitializationMode)
+        self._call(self.fmu.exitInitializationMode)
+
+    def _typed(self, variable: ModelVariable, value: float) -> tuple[str, float | int | bool]:
+        setter = _FMI2_TYPE_SETTERS.get(variable.type)
+        if setter is None:
+            raise FmuError(f"{self.path}: variable {variable.name!r} is of type {variable.type}, not a number")
+        kind = {"Real": "float", "Boolean": "bool"}.get(setter, "int")
+        return setter, self._convert(variable, value, kind)
+
+    def completed_step(self) -> tuple[bool, bool]:
+        self.check(self.raw.completed_step(self.c, *self.completed_args), "fmi2CompletedIntegratorStep")
+        return bool(self.enter_flag.value), bool(self.terminate_flag.value)
+
+    def update_discrete_states(self) -> EventUpdate:
+        needed, terminate, _, changed, defined, next_time = self._call(self.fmu.newDiscreteStates)
+        return EventUpdate(needed, terminate, changed, next_time if defined else None)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time.value = t
+        self._step_size.value = h
+        status = self._do_step(self.c, self.time, self._step_size, self.no_set_prior)
+        if status:
+            self.check(status, "fmi2DoStep")
+
+    def _release_callbacks(self) -> None:
+        self._callbacks.release()
+
+
+class Fmi3Access(FmiAccess):
+    version = 3
+    _classes = {"me": FMU3Model, "cs": FMU3Slave}
+    _me_names = {
+        "set_time": "fmi3SetTime",
+        "set_states": "fmi3SetContinuousStates",
+        "get_states": "fmi3GetContinuousStates",
+        "get_derivatives": "fmi3GetContinuousStateDerivatives",
+        "get_event_indicators": "fmi3GetEventIndicators",
+        "completed_step": "fmi3CompletedIntegratorStep",
+    }
+    _set_real_name = "fmi3SetFloat64"
+    _get_real_name = "fmi3GetFloat64"
+
+    def __init__(self, description: FmuDescription, instance_name: str) -> None:
+        super().__init__(description, instance_name)
+        self.no_set_prior = c_bool(False)
+        self.enter_flag = c_bool(False)
+        self.terminate_flag = c_bool(False)
+        self.completed_args = (self.no_set_prior, byref(self.enter_flag), byref(self.terminate_flag))
+        self._do_step: RawFunction = self.fmu.dll["fmi3DoStep"]
+        self._step_size = c_double(0.0)
+        self._event_needed = c_bool(False)
+        self._early_return = c_bool(False)
+        self._last_time = c_double(0.0)
+        self._step_outputs = (
+            byref(self._event_needed), byref(self.terminate_flag),
+            byref(self._early_return), byref(self._last_time),
+        )
+
+    def write_reals(self, block: RealBlock) -> None:
+        status = self._set_real(self.c, block.vrs, block.n, block.values, block.n)
+        if status:
+            self.check(status, "fmi3SetFloat64")
+
+    def read_reals(self, block: RealBlock) -> None:
+        status = self._get_real(self.c, block.vrs, block.n, block.values, block.n)
+        if status:
+            self.check(status, "fmi3GetFloat64")
+
+    def initialize(self, start_time: float, values: Sequence[tuple[ModelVariable, float]]) -> None:
+        self.time.value = start_time
+        try:
+            self.fmu.instantiate(logMessage=fmi3_logger(self.log))
+        except FMICallException as failure:
+            raise self.error(failure.function, failure.status) from None
+        except Exception:
+            name = "fmi3InstantiateModelExchange" if self.kind == "me" else "fmi3InstantiateCoSimulation"
+            raise self.error(name, 3) from None
+        self._instantiated = True
+        self.c.value = self.fmu.component
+        for variable, value in values:
+            self.set_value(variable, value)
+        self._call(self.fmu.enterInitializationMode, None, start_time)
+        self._call(self.fmu.exitInitializationMode)
+
+    def _typed(self, variable: ModelVariable, value: float) -> tuple[str, float | int | bool]:
+        if variable.type in _FMI3_FLOATS:
+            return variable.type, self._convert(variable, value, "float")
+        if variable.type in _FMI3_INTS:
+            return variable.type, self._convert(variable, value, "int")
+        if variable.type == "Enumeration":
+            return "Int64", self._convert(variable, value, "int")
+        if variable.type == "Boolean":
+            return "Boolean", self._convert(variable, value, "bool")
+        raise FmuError(f"{self.path}: variable {variable.name!r} is of type {variable.type}, not a number")
+
+    def completed_step(self) -> tuple[bool, bool]:
+        self.check(self.raw.completed_step(self.c, *self.completed_args), "fmi3CompletedIntegratorStep")
+        return bool(self.enter_flag.value), bool(self.terminate_flag.value)
+
+    def update_discrete_states(self) -> EventUpdate:
+        needed, terminate, _, changed, defined, next_time = self._call(self.fmu.updateDiscreteStates)
+        return EventUpdate(needed, terminate, changed, next_time if defined else None)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time.value = t
+        self._step_size.value = h
+        status = self._do_step(self.c, self.time, self._step_size, self.no_set_prior, *self._step_outputs)
+        if status:
+            self.check(status, "fmi3DoStep")
+        if self.terminate_flag.value:
+            self.failed = True
+            raise FmuError(f"{self.path}: fmi3DoStep asked to terminate the simulation at t={t + h:.9g}: "
+                           f"{self.log.last_message() or '(the FMU logged no message)'}")
+        if self._early_return.value:
+            raise FmuError(f"{self.path}: fmi3DoStep returned early at t={self._last_time.value:.9g}")
+
+
+def open_access(description: FmuDescription, instance_name: str) -> FmiAccess:
+    """Load the FMU's binary (not yet instantiated)."""
+    cls = Fmi2Access if description.version == 2 else Fmi3Access
+    return cls(description, instance_name)
+

@@ -1,0 +1,188 @@
+"""Fixed-step classical Runge-Kutta (RK4) over a macro step of a model-exchange FMU.
+
+Deterministic: the same state, inputs and step give the same bits. Two paths:
+
+- plain (no event indicators, no pending time event): rk4_kernel's straight-line sub-step on
+  raw FMI calls and preallocated buffers;
+- with events: sub-steps are shortened to land exactly on time events; after each sub-step a
+  domain change of an event indicator is located by re-integrating from the sub-step's start
+  (see events.locate_state_event); step events come from completedIntegratorStep.
+
+Both paths leave the FMU at the macro step's end in continuous-time mode.
+"""
+
+from __future__ import annotations
+
+from cosim.errors import FmuError
+from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, locate_state_event
+from cosim.plant.fmi_access import FmiAccess
+from cosim.plant.rk4_kernel import plain_substep
+from cosim.plant.solver_spec import SolverSpec
+
+
+class Rk4Stepper:
+    """Integrates the FMU with RK4, ``substeps`` equal sub-steps per macro step."""
+
+    def __init__(self, access: FmiAccess, spec: SolverSpec, next_time_event: float | None) -> None:
+        self.access = access
+        self.substeps = spec.substeps
+        self.event_tolerance = spec.event_tolerance
+        self.next_time_event = next_time_event
+        self.x = list(access.x)  # states at the FMU's current time
+        self.z = list(access.z)  # event indicators there: the domains a crossing is judged from
+        self._substep = plain_substep(access)
+
+    # -- state capture (the FMU state holds the rest) ------------------------------------
+
+    def capture(self) -> float | None:
+        return self.next_time_event
+
+    def restore(self, next_time_event: float | None) -> None:
+        self.next_time_event = next_time_event
+        self.access.read_states()
+        self.access.read_event_indicators()
+        self.x = list(self.access.x)
+        self.z = list(self.access.z)
+
+    # -- stepping --------------------------------------------------------------------
+
+    def advance(self, t0: float, t1: float) -> None:
+        """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
+        if self.access.nz or self.next_time_event is not None:
+            self._advance_with_events(t0, t1, 0, t0)
+        else:
+            self._advance_plain(t0, t1)
+
+    def _grid(self, t0: float, t1: float, i: int) -> float:
+        """End of sub-step ``i``: equal sub-steps, the last one ending exactly at ``t1``."""
+        n = self.substeps
+        return t1 if i == n - 1 else t0 + (i + 1) * ((t1 - t0) / n)
+
+    def _advance_plain(self, t0: float, t1: float) -> None:
+        substep = self._substep
+        enter, terminate = self.access.enter_flag, self.access.terminate_flag
+        x0 = self.x
+        ta = t0
+        for i in range(self.substeps):
+            tb = t1 if i == self.substeps - 1 else self._grid(t0, t1, i)
+            x0 = substep(x0, ta, tb)
+            ta = tb
+            if enter.value or terminate.value:
+                self.x = x0
+                self._step_event(tb)
+                self._advance_with_events(t0, t1, i + 1, tb)
+                return
+        self.x = x0
+
+    def _step_event(self, t: float) -> None:
+        """completedIntegratorStep asked for event mode (or to terminate) at ``t``."""
+        if self.access.terminate_flag.value:
+            self._terminated(t)
+        self.next_time_event = handle_event(self.access)
+        self.x = list(self.access.x)
+        self.z = list(self.access.z)
+
+    def _terminated(self, t: float) -> None:
+        access = self.access
+        access.failed = True
+        last = access.log.last_message() or "(the FMU logged no message)"
+        raise FmuError(f"{access.path}: the FMU asked to terminate at t={t:.9g}: {last}")
+
+    def _rk4(self, ta: float, x0: list[float], k1: list[float], tb: float) -> list[float]:
+        """One RK4 step from (ta, x0) with k1 known, leaving the FMU at (tb, result)."""
+        access = self.access
+        db = access.dx
+        h = tb - ta
+        hh = 0.5 * h
+        access.set_time(ta + hh)
+        access.x[:] = [a + hh * k for a, k in zip(x0, k1)]
+        access.write_states()
+        access.read_derivatives()
+        k2 = db[:]
+        access.x[:] = [a + hh * k for a, k in zip(x0, k2)]
+        access.write_states()
+        access.read_derivatives()
+        k3 = db[:]
+        access.set_time(tb)
+        access.x[:] = [a + h * k for a, k in zip(x0, k3)]
+        access.write_states()
+        access.read_derivatives()
+        h6 = h / 6.0
+        x1 = [a + h6 * (p + 2.0 * (q + r) + w) for a, p, q, r, w in zip(x0, k1, k2, k3, db)]
+        access.x[:] = x1
+        access.write_states()
+        return x1
+
+    def _advance_with_events(self, t0: float, t1: float, first: int, ta: float) -> None:
+        """Sub-steps ``first``.. of the macro step [t0, t1], starting at ``ta``."""
+        access = self.access
+        x0 = self.x
+        events = 0
+        for i in range(first, self.substeps):
+            grid_end = self._grid(t0, t1, i)
+            while ta < grid_end:
+                tb, time_event = grid_end, False
+                due = self.next_time_event
+                if due is not None and due <= grid_end:
+                    if due <= ta:  # due now (announced for the current instant)
+                        access.set_time(ta)
+                        self._event_at(ta)
+                        x0 = self.x
+                        events += 1
+                        self._count(events, ta)
+                        continue
+                    tb, time_event = due, True
+                access.read_derivatives()  # the FMU is at (ta, x0)
+                k1 = access.dx[:]
+                x1 = self._rk4(ta, x0, k1, tb)
+                access.read_event_indicators()
+                z1 = list(access.z)
+                state_event = crossed(self.z, z1)
+                if state_event:
+                    x1, z1, tb, time_event = self._locate(ta, x0, k1, tb, x1, z1, time_event)
+                enter, terminate = access.completed_step()
+                if terminate:
+                    self._terminated(tb)
+                if state_event or time_event or enter:
+                    self._event_at(tb)
+                    x1 = self.x
+                    events += 1
+                    self._count(events, tb)
+                else:
+                    self.z = z1
+                ta, x0 = tb, x1
+        self.x = x0
+
+    def _locate(
+        self, ta: float, x0: list[float], k1: list[float], tb: float,
+        x1: list[float], z1: list[float], time_event: bool,
+    ) -> tuple[list[float], list[float], float, bool]:
+        """Shorten the sub-step [ta, tb] to its first state event: (states, indicators, time,
+        whether a time event still falls at that time)."""
+        access = self.access
+        full = tb - ta
+        reached = {full: x1}
+
+        def indicators_at(d: float) -> list[float]:
+            reached[d] = self._rk4(ta, x0, k1, ta + d)
+            access.read_event_indicators()
+            return list(access.z)
+
+        length, left_there = locate_state_event(indicators_at, full, self.z, z1, self.event_tolerance)
+        t_event = tb if length == full else ta + length
+        if not left_there:
+            reached[length] = self._rk4(ta, x0, k1, t_event)
+            access.read_event_indicators()
+        return reached[length], list(access.z), t_event, time_event and length == full
+
+    def _event_at(self, t: float) -> None:
+        self.next_time_event = handle_event(self.access)
+        self.x = list(self.access.x)
+        self.z = list(self.access.z)
+
+    def _count(self, events: int, t: float) -> None:
+        if events > MAX_EVENTS_PER_STEP:
+            raise FmuError(
+                f"{self.access.path}: more than {MAX_EVENTS_PER_STEP} events in one macro step "
+                f"(chattering?) at t={t:.9g}"
+            )

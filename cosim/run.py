@@ -1,0 +1,138 @@
+"""Run one scenario end to end: assemble, drive the lockstep clock, log, plot, summarise."""
+
+from __future__ import annotations
+
+import math
+import secrets
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from agents.registry import law_kind
+from cosim.assembly import build_agent, neighbour_ids, record_layouts
+from cosim.config import Scenario
+from cosim.log.reader import load_run
+from cosim.log.writer import RunLogWriter, finish_on_signals
+from cosim.step_recorder import StepRecorder
+from cosim.summary import run_metrics
+from cosim.transport.inprocess import run_inprocess
+from cosim.transport.keys import RunKeys
+
+PATH_DRAWING_POINTS = 400
+
+
+def new_run_id() -> str:
+    """Sortable and unique enough for concurrent runs on one machine: UTC time + random tag."""
+    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S") + "-" + secrets.token_hex(3)
+
+
+@dataclass
+class RunResult:
+    run_id: str
+    log_path: Path
+    ticks: int
+    wall_time: float
+    metrics: dict[str, float]
+    figures: list[Path] = field(default_factory=list)
+
+
+def path_drawings(scenario: Scenario) -> dict[str, np.ndarray]:
+    """Each desired path as a polyline: whole when finite, else as far as the run can travel."""
+    drawings = {}
+    for vessel in scenario.resolved_vessels():
+        path = vessel.build_path()
+        speed = getattr(vessel.controller, "v_d", 1.0)
+        reach = 1.2 * speed * scenario.time.duration + 1.0
+        end = min(path.length, reach) if math.isfinite(path.length) else reach
+        drawings[vessel.id] = path.polyline(PATH_DRAWING_POINTS, end)
+    return drawings
+
+
+def open_log(scenario: Scenario, run_id: str, log_path: Path) -> RunLogWriter:
+    kind = law_kind(scenario.controller.type)
+    ids = [v.id for v in scenario.vessels]
+    layouts = record_layouts(scenario)
+    logged_fields = {
+        name: length for name, length in layouts[ids[0]].fields.items() if not name.startswith("rx.")
+    }
+    edges = [(ids[i], ids[j]) for a, b in scenario.edge_indices() for i, j in ((a, b), (b, a))]
+    return RunLogWriter(
+        log_path,
+        run_id=run_id,
+        scenario_name=scenario.name,
+        scenario_yaml=scenario.to_yaml(),
+        seed=scenario.seed,
+        vessel_ids=ids,
+        edges=edges,
+        vessel_fields=logged_fields,
+        fleet_fields=kind.fleet(scenario).fields,
+        paths=path_drawings(scenario),
+        edge_payload_length=kind.message_size,
+        flush_every=scenario.log.flush_every,
+    )
+
+
+def make_recorder(scenario: Scenario, writer: RunLogWriter | None, on_step: Callable[[int], None] | None) -> StepRecorder:
+    resolved = scenario.resolved_vessels()
+    return StepRecorder(
+        vessel_ids=[v.id for v in resolved],
+        layouts=record_layouts(scenario),
+        in_neighbours={v.id: neighbour_ids(scenario, v) for v in resolved},
+        fleet=law_kind(scenario.controller.type).fleet(scenario),
+        writer=writer,
+        time_of=lambda tick: tick * scenario.time.step,
+        on_step=on_step,
+    )
+
+
+def drive_inprocess(scenario: Scenario, run_id: str, recorder: StepRecorder) -> None:
+    agents = []
+    try:
+        for index in range(len(scenario.vessels)):
+            agents.append(build_agent(scenario, index))
+        keys = RunKeys(scenario.transport.zenoh.prefix, run_id)
+        run_inprocess(agents, keys, scenario.steps + 1, recorder)
+    finally:
+        for agent in agents:
+            agent.close()
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    run_id: str | None = None,
+    log_path: Path | None = None,
+    on_step: Callable[[int], None] | None = None,
+    figures: bool | None = None,
+) -> RunResult:
+    """Run `scenario` on its configured transport; ticks 0..steps, the last one only recorded."""
+    run_id = run_id or new_run_id()
+    log_path = Path(log_path) if log_path is not None else scenario.log_path(run_id)
+    started = time.perf_counter()
+    with open_log(scenario, run_id, log_path) as writer, finish_on_signals(writer):
+        recorder = make_recorder(scenario, writer, on_step)
+        if scenario.transport.kind == "inprocess":
+            drive_inprocess(scenario, run_id, recorder)
+        else:
+            from cosim.distributed import drive_local_zenoh
+
+            drive_local_zenoh(scenario, run_id, recorder)
+    wall_time = time.perf_counter() - started
+    log = load_run(log_path)
+    result = RunResult(
+        run_id, log_path, recorder.ticks_done, wall_time,
+        run_metrics(log, (scenario.current.u_c, scenario.current.v_c)),
+    )
+    if scenario.log.figures if figures is None else figures:
+        from cosim.plots import plot_errors, plot_trajectories
+
+        stem = log_path.with_suffix("")
+        result.figures = [
+            plot_trajectories(log, stem.parent / f"{stem.name}-trajectories.png"),
+            plot_errors(log, stem.parent / f"{stem.name}-errors.png"),
+        ]
+    return result

@@ -1,0 +1,185 @@
+"""Runs one StepAgent against the lockstep protocol over Zenoh.
+
+Start-up is gated on liveliness so that no message is sent before its receiver can hear it:
+the agent declares its subscribers, then its token; it reports ready only once the tokens of
+all its neighbours and of the orchestrator are visible (a token is declared after its owner's
+subscribers, so seeing it means those subscribers are known here too).
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import ExitStack
+
+import zenoh
+
+from cosim.errors import RunFault
+from cosim.transport import frames
+from cosim.transport.keys import RunKeys
+from cosim.transport.protocol import (
+    COMPLETED,
+    READY_TICK,
+    AgentStatus,
+    Event,
+    EventKind,
+    Mailbox,
+    Phase,
+    StepAgent,
+    TickInbox,
+)
+from cosim.transport.zenoh_session import (
+    ZenohSettings,
+    declare_lockstep_publisher,
+    open_session,
+    status_key,
+    subscribe_frames,
+    subscribe_liveliness,
+)
+
+# After the orchestrator's token vanishes, how long a stop it sent just before may still be in
+# flight (it travels on another subscriber than the liveliness news).
+_STOP_GRACE = 0.5
+
+
+class _Stopped(Exception):
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def run_agent(
+    agent: StepAgent,
+    keys: RunKeys,
+    settings: ZenohSettings,
+    *,
+    start_timeout: float = 30.0,
+    tick_timeout: float = 30.0,
+) -> int:
+    """Step `agent` on the orchestrator's clock until stop; return the number of ticks stepped.
+
+    Raises RunFault if start-up does not complete within `start_timeout`, if the orchestrator
+    disappears, if no clock or neighbour message arrives within `tick_timeout`, or if the
+    orchestrator stops the run for a fault.
+    """
+    me = agent.vessel_id
+    mailbox = Mailbox()
+    with open_session(settings) as session, ExitStack() as declared:
+        for source in agent.in_neighbours:
+            declared.enter_context(
+                subscribe_frames(session, keys.edge(source, me), mailbox, EventKind.FRAME, source)
+            )
+        declared.enter_context(subscribe_frames(session, keys.clock, mailbox, EventKind.CLOCK, ""))
+        declared.enter_context(subscribe_liveliness(session, keys.agents_alive, mailbox))
+        declared.enter_context(subscribe_liveliness(session, keys.orchestrator_alive, mailbox))
+        edges = {target: declare_lockstep_publisher(session, keys.edge(me, target)) for target in agent.out_neighbours}
+        record = declare_lockstep_publisher(session, keys.record(me))
+        loop = _AgentLoop(agent, keys, mailbox, edges, record)
+        declared.enter_context(session.declare_queryable(status_key(keys, me), loop.answer_status))
+        declared.enter_context(session.liveliness().declare_token(keys.agent_alive(me)))
+        return loop.run(start_timeout, tick_timeout)
+
+
+class _AgentLoop:
+    def __init__(
+        self,
+        agent: StepAgent,
+        keys: RunKeys,
+        mailbox: Mailbox,
+        edges: dict[str, zenoh.Publisher],
+        record: zenoh.Publisher,
+    ) -> None:
+        self.agent = agent
+        self.me = agent.vessel_id
+        self.keys = keys
+        self.mailbox = mailbox
+        self.edges = edges
+        self.record = record
+        self.inbox = TickInbox(agent.in_neighbours)
+        self.alive: set[str] = set()
+        self.latest_clock = -1
+        self.tick = 0
+        self.status = AgentStatus(0, Phase.CLOCK)  # replaced whole, read by the query thread
+
+    def answer_status(self, query: zenoh.Query) -> None:
+        query.reply(status_key(self.keys, self.me), self.status.to_bytes())
+
+    def run(self, start_timeout: float, tick_timeout: float) -> int:
+        try:
+            self._await_start(start_timeout)
+            self.record.put(frames.pack(READY_TICK))
+            first = True
+            while True:
+                self._await_clock(self.tick, start_timeout if first else tick_timeout)
+                first = False
+                self._step(self.tick, tick_timeout)
+                self.tick += 1
+        except _Stopped as stop:
+            if stop.reason == COMPLETED:
+                return self.tick
+            raise RunFault(f"agent {self.me}: run stopped by the orchestrator at tick {self.tick}: {stop.reason}") from None
+
+    def _await_start(self, timeout: float) -> None:
+        neighbours = sorted(set(self.agent.in_neighbours) | set(self.agent.out_neighbours))
+        needed = {self.keys.agent_alive(n): n for n in neighbours}
+        needed[self.keys.orchestrator_alive] = "the orchestrator"
+        deadline = time.monotonic() + timeout
+        while not needed.keys() <= self.alive:
+            if not self._handle_next(deadline):
+                absent = [name for key, name in needed.items() if key not in self.alive]
+                raise RunFault(
+                    f"agent {self.me}: start-up timed out after {timeout} s: no liveliness from {', '.join(absent)}"
+                )
+
+    def _await_clock(self, tick: int, timeout: float) -> None:
+        self.status = AgentStatus(tick, Phase.CLOCK)
+        deadline = time.monotonic() + timeout
+        while self.latest_clock < tick:
+            if not self._handle_next(deadline):
+                raise RunFault(f"agent {self.me}: no clock for tick {tick} from the orchestrator within {timeout} s")
+        if self.latest_clock > tick:
+            raise RunFault(f"agent {self.me}: clock jumped to tick {self.latest_clock} while at tick {tick}")
+
+    def _step(self, tick: int, timeout: float) -> None:
+        message = frames.pack(tick, self.agent.message(tick))
+        for publisher in self.edges.values():
+            publisher.put(message)
+        deadline = time.monotonic() + timeout
+        while missing := self.inbox.missing(tick):
+            self.status = AgentStatus(tick, Phase.MESSAGES, missing)
+            if not self._handle_next(deadline):
+                raise RunFault(f"agent {self.me}: no message from {', '.join(missing)} for tick {tick} within {timeout} s")
+        self.status = AgentStatus(tick, Phase.STEPPING)
+        result = self.agent.step(tick, self.inbox.take(tick))
+        self.record.put(frames.pack(tick, result))
+
+    def _handle_next(self, deadline: float) -> bool:
+        """Handle one event; False once the deadline passed without any."""
+        event = self.mailbox.next(deadline)
+        if event is None:
+            return False
+        self._handle(event)
+        return True
+
+    def _handle(self, event: Event) -> None:
+        if event.kind is EventKind.FRAME:
+            tick, payload = frames.unpack(event.data)
+            self.inbox.offer(event.source, tick, payload)
+        elif event.kind is EventKind.CLOCK:
+            tick, payload = frames.unpack(event.data)
+            if tick == frames.STOP_TICK:
+                raise _Stopped(payload.decode("utf-8", errors="replace"))
+            self.latest_clock = max(self.latest_clock, tick)
+        elif event.kind is EventKind.ALIVE:
+            self.alive.add(event.source)
+        elif event.kind is EventKind.GONE:
+            self.alive.discard(event.source)
+            if event.source == self.keys.orchestrator_alive:
+                self._orchestrator_lost()
+
+    def _orchestrator_lost(self) -> None:
+        """Take a stop that raced the liveliness news; otherwise the run has lost its clock."""
+        grace = time.monotonic() + _STOP_GRACE
+        while (event := self.mailbox.next(grace)) is not None:
+            if event.kind is EventKind.CLOCK and frames.unpack(event.data)[0] == frames.STOP_TICK:
+                self._handle(event)
+        raise RunFault(f"agent {self.me}: orchestrator lost at tick {self.tick} (liveliness token gone)")

@@ -1,0 +1,186 @@
+"""The master clock of a run over Zenoh: release a tick, collect every record, hand them on.
+
+Start-up handshake: each agent declares its subscribers, then its liveliness token, and sends a
+READY frame on its record key once its neighbours' and the orchestrator's tokens are visible.
+The orchestrator declares its own subscribers before its token, and releases tick 0 only when
+every agent is both alive and ready, so no clock or edge message is sent into the void.
+
+While a tick is out, liveliness tells a dead agent at once (its session's links close) and the
+deadline tells a live but silent one. Its neighbours, waiting for its message, are silent too:
+a status query then tells the stuck agent from those only waiting for it. Either way the other agents are sent stop with the reason
+so they exit, and the fault is raised naming the agent and the tick.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+
+import zenoh
+
+from cosim.errors import RunFault
+from cosim.transport import frames
+from cosim.transport.keys import RunKeys
+from cosim.transport.protocol import (
+    COMPLETED,
+    READY_TICK,
+    AgentStatus,
+    EventKind,
+    Mailbox,
+    TickInbox,
+    blame_silent,
+    name_list,
+)
+from cosim.transport.zenoh_session import (
+    ZenohSettings,
+    declare_lockstep_publisher,
+    open_session,
+    status_key,
+    statuses_key,
+    subscribe_frames,
+    subscribe_liveliness,
+)
+
+# How long the agents of a late tick have to say what they are waiting for.
+STATUS_QUERY_TIMEOUT = 1.0
+
+# How long, after sending stop, to wait for the agents to leave before closing the session
+# (closing at once could lose the stop on its way out).
+DEPARTURE_GRACE = 3.0
+
+
+class _AgentFault(RunFault):
+    """A fault some agents are to blame for; they are not waited for on the way out."""
+
+    def __init__(self, message: str, culprits: Sequence[str]) -> None:
+        super().__init__(message)
+        self.culprits = frozenset(culprits)
+
+
+def run_orchestrator(
+    vessel_ids: Sequence[str],
+    keys: RunKeys,
+    settings: ZenohSettings,
+    *,
+    ticks: int,
+    on_records: Callable[[int, dict[str, bytes]], None],
+    deadline: float = 10.0,
+    start_timeout: float = 30.0,
+) -> None:
+    """Clock `ticks` lockstep ticks; after each, call `on_records(tick, records in vessel_ids order)`.
+
+    Raises RunFault naming the agent (and tick) that died, stayed silent past `deadline`, or did
+    not get ready within `start_timeout`; the agents still running are sent stop first.
+    """
+    vessels = tuple(vessel_ids)
+    if not vessels or len(set(vessels)) != len(vessels):
+        raise ValueError(f"vessel ids must be unique and at least one: {list(vessels)}")
+    if ticks < 0:
+        raise ValueError(f"ticks must be >= 0, got {ticks}")
+    mailbox = Mailbox()
+    with open_session(settings) as session, ExitStack() as declared:
+        for vessel in vessels:
+            declared.enter_context(subscribe_frames(session, keys.record(vessel), mailbox, EventKind.FRAME, vessel))
+        declared.enter_context(subscribe_liveliness(session, keys.agents_alive, mailbox))
+        clock = declare_lockstep_publisher(session, keys.clock)
+        declared.enter_context(session.liveliness().declare_token(keys.orchestrator_alive))
+        loop = _Clock(vessels, keys, mailbox, clock, lambda: _ask_statuses(session, keys, vessels))
+        try:
+            loop.await_ready(start_timeout)
+            for tick in range(ticks):
+                clock.put(frames.pack(tick))
+                on_records(tick, loop.collect(tick, deadline))
+        except BaseException as error:
+            reason = str(error) if isinstance(error, RunFault) else f"orchestrator failed: {error!r}"
+            culprits = error.culprits if isinstance(error, _AgentFault) else frozenset()
+            loop.stop(reason, spare=culprits)
+            raise
+        loop.stop(COMPLETED, spare=frozenset())
+
+
+def _ask_statuses(session: zenoh.Session, keys: RunKeys, vessels: tuple[str, ...]) -> dict[str, AgentStatus]:
+    """Every answering agent's status; one that is stopped or hung does not answer."""
+    vessel_of_key = {status_key(keys, v): v for v in vessels}
+    statuses = {}
+    replies = session.get(statuses_key(keys), target=zenoh.QueryTarget.ALL, timeout=STATUS_QUERY_TIMEOUT)
+    for reply in replies:
+        if reply.ok is not None and (vessel := vessel_of_key.get(str(reply.ok.key_expr))) is not None:
+            statuses[vessel] = AgentStatus.from_bytes(reply.ok.payload.to_bytes())
+    return statuses
+
+
+class _Clock:
+    def __init__(
+        self,
+        vessels: tuple[str, ...],
+        keys: RunKeys,
+        mailbox: Mailbox,
+        clock: zenoh.Publisher,
+        ask_statuses: Callable[[], dict[str, AgentStatus]],
+    ) -> None:
+        self.vessels = vessels
+        self.mailbox = mailbox
+        self.clock = clock
+        self.ask_statuses = ask_statuses
+        self.vessel_of_token = {keys.agent_alive(v): v for v in vessels}
+        self.inbox = TickInbox(vessels)
+        self.alive: set[str] = set()
+        self.ready: set[str] = set()
+
+    def await_ready(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while len(self.ready & self.alive) < len(self.vessels):
+            event = self.mailbox.next(deadline)
+            if event is None:
+                waiting = [v for v in self.vessels if v not in self.ready or v not in self.alive]
+                absent = [v for v in waiting if v not in self.alive]
+                detail = f"not alive: {', '.join(absent)}" if absent else "alive but not ready"
+                raise _AgentFault(f"{name_list(waiting)} not ready within {timeout} s ({detail})", waiting)
+            if event.kind is EventKind.FRAME:
+                tick, _ = frames.unpack(event.data)
+                if tick == READY_TICK:
+                    self.ready.add(event.source)
+            elif self._liveliness(event.kind, event.source) == "died":
+                vessel = self.vessel_of_token[event.source]
+                raise _AgentFault(f"agent {vessel} died during start-up (liveliness lost)", [vessel])
+
+    def collect(self, tick: int, timeout: float) -> dict[str, bytes]:
+        deadline = time.monotonic() + timeout
+        while not self.inbox.is_complete(tick):
+            event = self.mailbox.next(deadline)
+            if event is None:
+                silent = blame_silent(self.inbox.missing(tick), self.ask_statuses(), tick)
+                raise _AgentFault(f"{name_list(silent)} sent no record for tick {tick} within {timeout} s", silent)
+            if event.kind is EventKind.FRAME:
+                record_tick, payload = frames.unpack(event.data)
+                if record_tick != READY_TICK:
+                    self.inbox.offer(event.source, record_tick, payload)
+            elif self._liveliness(event.kind, event.source) == "died":
+                vessel = self.vessel_of_token[event.source]
+                raise _AgentFault(f"agent {vessel} died at tick {tick} (liveliness lost)", [vessel])
+        records = self.inbox.take(tick)
+        return {vessel: records[vessel] for vessel in self.vessels}
+
+    def _liveliness(self, kind: EventKind, token: str) -> str | None:
+        """Track the tokens of this run's agents; 'died' when one of them disappears."""
+        vessel = self.vessel_of_token.get(token)
+        if vessel is None:
+            return None
+        if kind is EventKind.ALIVE:
+            self.alive.add(vessel)
+            return "alive"
+        if kind is EventKind.GONE and vessel in self.alive:
+            self.alive.discard(vessel)
+            return "died"
+        return None
+
+    def stop(self, reason: str, *, spare: frozenset[str]) -> None:
+        """Send stop, then give the agents (bar the culprits) a bounded moment to leave."""
+        self.clock.put(frames.pack(frames.STOP_TICK, reason.encode("utf-8")))
+        deadline = time.monotonic() + DEPARTURE_GRACE
+        while self.alive - spare:
+            event = self.mailbox.next(deadline)
+            if event is None:
+                return
+            self._liveliness(event.kind, event.source)

@@ -1,0 +1,130 @@
+"""Test hosts as Linux network namespaces on one private bridge, removed whatever happens.
+
+Each host namespace gets a veth link to a bridge that lives in a hub namespace of its own, and
+an address in TEST_SUBNET. Nothing is added to the machine's own namespace: the subnet exists
+only between the namespaces a lab creates, so traffic to it never leaves them. Names carry the
+pid and a sequence number, so labs of concurrent test processes never collide.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import os
+import shutil
+import subprocess
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+TEST_SUBNET = "10.213.7"  # a /24 that exists only inside the namespaces a lab creates
+_labs = itertools.count()
+
+
+def _ip(*args: str) -> None:
+    result = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=10)
+    if result.returncode != 0:
+        raise RuntimeError(f"`ip {' '.join(args)}` failed: {result.stderr.strip()}")
+
+
+def _delete_namespace(name: str) -> None:
+    subprocess.run(["ip", "netns", "del", name], capture_output=True, timeout=10)
+
+
+def namespaces() -> set[str]:
+    listing = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, timeout=10).stdout
+    return {line.split()[0] for line in listing.splitlines() if line.strip()}
+
+
+@functools.cache
+def netns_probe() -> str | None:
+    """Why namespace labs cannot be built here, or None when they can (tried for real, once)."""
+    if os.geteuid() != 0:
+        return "network namespaces need root"
+    if shutil.which("ip") is None:
+        return "the `ip` command (iproute2) is not installed"
+    first, second = f"cosim-probe-{os.getpid()}-a", f"cosim-probe-{os.getpid()}-b"
+    try:
+        _ip("netns", "add", first)
+        _ip("netns", "add", second)
+        _ip("link", "add", "eth0", "netns", first, "type", "veth", "peer", "name", "p0", "netns", second)
+        _ip("-n", second, "link", "add", "br0", "type", "bridge")
+    except (RuntimeError, OSError, subprocess.TimeoutExpired) as error:
+        return f"cannot create network namespaces with veth links and a bridge here: {error}"
+    finally:
+        _delete_namespace(first)
+        _delete_namespace(second)
+    return None
+
+
+def netns_available() -> bool:
+    return netns_probe() is None
+
+
+def run_in_netns(ns: str, argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:
+    """Start `argv` inside namespace `ns` (`ip netns exec` execs it, so the pid is the program's)."""
+    return subprocess.Popen(["ip", "netns", "exec", ns, *argv], **popen_kwargs)
+
+
+@dataclass(frozen=True)
+class Host:
+    namespace: str
+    address: str
+
+    def endpoint(self, port: int) -> str:
+        return f"tcp/{self.address}:{port}"
+
+
+@dataclass
+class NetnsLab:
+    hub: str
+    hosts: list[Host]
+    processes: list[subprocess.Popen] = field(default_factory=list)
+
+    def run(self, host: Host, argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:
+        """Start a process on `host`; the lab ends it on exit if it is still running."""
+        process = run_in_netns(host.namespace, argv, **popen_kwargs)
+        self.processes.append(process)
+        return process
+
+    def _end_processes(self) -> None:
+        for process in self.processes:
+            if process.poll() is None:
+                process.kill()
+        for process in self.processes:
+            try:
+                process.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+@contextmanager
+def netns_lab(host_count: int) -> Iterator[NetnsLab]:
+    """`host_count` namespaces on one bridge at TEST_SUBNET.1, .2, ...; all of it gone on exit."""
+    if not 1 <= host_count <= 200:
+        raise ValueError(f"a lab has 1 to 200 hosts, not {host_count}")
+    stem = f"cosim-{os.getpid()}-{next(_labs)}"
+    created: list[str] = []
+    lab = NetnsLab(hub=f"{stem}-hub", hosts=[])
+    try:
+        _ip("netns", "add", lab.hub)
+        created.append(lab.hub)
+        _ip("-n", lab.hub, "link", "add", "br0", "type", "bridge")
+        _ip("-n", lab.hub, "link", "set", "br0", "up")
+        for index in range(host_count):
+            host = Host(namespace=f"{stem}-h{index}", address=f"{TEST_SUBNET}.{index + 1}")
+            _ip("netns", "add", host.namespace)
+            created.append(host.namespace)
+            port = f"p{index}"
+            _ip("link", "add", "eth0", "netns", host.namespace, "type", "veth", "peer", "name", port, "netns", lab.hub)
+            _ip("-n", lab.hub, "link", "set", port, "master", "br0")
+            _ip("-n", lab.hub, "link", "set", port, "up")
+            _ip("-n", host.namespace, "addr", "add", f"{host.address}/24", "dev", "eth0")
+            _ip("-n", host.namespace, "link", "set", "eth0", "up")
+            _ip("-n", host.namespace, "link", "set", "lo", "up")
+            lab.hosts.append(host)
+        yield lab
+    finally:
+        lab._end_processes()
+        for name in reversed(created):
+            _delete_namespace(name)

@@ -1,0 +1,509 @@
+"""The run log: bit-identical round trip, simulation-time stamps, Foxglove schemas, the
+scenario inside the file, and recovery of killed or signalled runs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import selectors
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+
+import synthetic_run as synthetic
+from cosim.errors import CosimError
+from cosim.log import RunLogWriter, finish_on_signals, load_run
+from cosim.log import cli as log_cli
+
+HELPER = Path(__file__).with_name("synthetic_run.py")
+STEPS = 200
+
+
+def write_synthetic(path: Path, steps: int = STEPS, **overrides) -> Path:
+    with RunLogWriter(**{**synthetic.writer_arguments(path), **overrides}) as log:
+        for tick in range(steps):
+            log.write_step(tick, *synthetic.step(tick))
+    return path
+
+
+def bits(values) -> np.ndarray:
+    return np.asarray(values, dtype=np.float64).view(np.uint64)
+
+
+def assert_steps_match(log, ticks: range) -> None:
+    """Every field of every kept step is bit-identical to what the synthetic run wrote."""
+    assert log.ticks.tolist() == list(ticks)
+    assert len(ticks) > 0, "no steps to compare"
+    expected = [synthetic.step(tick) for tick in ticks]
+    assert np.array_equal(bits(log.t), bits([t for t, _, _, _ in expected]))
+    for vessel_id in synthetic.VESSEL_IDS:
+        for name in synthetic.VESSEL_FIELDS:
+            written = [vessels[vessel_id][name] for _, vessels, _, _ in expected]
+            assert np.array_equal(bits(log.vessels[vessel_id][name]), bits(written)), (vessel_id, name)
+    for name in synthetic.FLEET_FIELDS:
+        assert np.array_equal(bits(log.fleet[name]), bits([fleet[name] for _, _, fleet, _ in expected])), name
+    for edge in synthetic.EDGES:
+        sent = [(m[2], m[3]) for _, _, _, messages in expected for m in messages if (m[0], m[1]) == edge]
+        assert log.edges[edge]["tick"].tolist() == list(ticks)
+        assert log.edges[edge]["tick_sent"].tolist() == [tick_sent for tick_sent, _ in sent]
+        assert np.array_equal(bits(log.edges[edge]["value"]), bits([value for _, value in sent]))
+
+
+def raw_messages(path: Path):
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            yield schema, channel, message, json.loads(message.data)
+
+
+@pytest.fixture(scope="module")
+def run_file(tmp_path_factory) -> Path:
+    return write_synthetic(tmp_path_factory.mktemp("log") / "run.mcap")
+
+
+def test_every_field_reads_back_bit_identical(run_file):
+    log = load_run(run_file)
+    assert log.complete
+    assert log.faults == []
+    assert log.vessel_ids == list(synthetic.VESSEL_IDS)
+    assert_steps_match(log, range(STEPS))
+    assert log.vessels["v1"]["tau"].shape == (STEPS, 3)
+    assert log.vessels["v1"]["gamma"].shape == (STEPS,)
+    assert log.fleet["theta"].shape == (STEPS, 2)
+    for vessel_id, path in synthetic.PATHS.items():
+        assert np.array_equal(bits(log.paths[vessel_id]), bits(path))
+
+
+def test_awkward_floats_survive(run_file):
+    """Subnormals, -0.0 and the extremes of float64 keep their exact bits."""
+    probe = load_run(run_file).vessels["v1"]["probe"]
+    assert np.signbit(probe[1, 1]) and probe[1, 1] == 0.0  # tick 1, vessel 0 -> -0.0
+    assert probe[0, 0] == 5e-324
+    assert probe[2, 2] == 1.7976931348623157e308
+
+
+def test_log_time_is_simulation_time_in_nanoseconds(run_file):
+    seen_topics = set()
+    for _, channel, message, decoded in raw_messages(run_file):
+        seen_topics.add(channel.topic)
+        if "t" in decoded:  # step records and edge messages
+            expected = round(decoded["t"] * 1e9)
+        else:  # Foxglove messages carry the time as {sec, nsec}
+            stamp = decoded["timestamp"] if "timestamp" in decoded else decoded["entities"][0]["timestamp"]
+            expected = stamp["sec"] * 1_000_000_000 + stamp["nsec"]
+        assert message.log_time == message.publish_time == expected, channel.topic
+    last_step = round(synthetic.step_time(STEPS - 1) * 1e9)
+    with open(run_file, "rb") as stream:
+        statistics = make_reader(stream).get_summary().statistics
+    assert (statistics.message_start_time, statistics.message_end_time) == (0, last_step)
+    assert "/tf" in seen_topics and "/scene/paths" in seen_topics
+
+
+EXPECTED_SCHEMAS = {
+    "/tf": "foxglove.FrameTransform",
+    "/scene/vessels": "foxglove.SceneUpdate",
+    "/scene/paths": "foxglove.SceneUpdate",
+    "/run/events": "foxglove.Log",
+    "/fleet/cooperation": "cosim.FleetRecord",
+    "/vessels/v1/record": "cosim.VesselRecord",
+    "/vessels/v2/record": "cosim.VesselRecord",
+    "/vessels/v3/record": "cosim.VesselRecord",
+    "/network/edge/v1/v2": "cosim.EdgeMessage",
+    "/network/edge/v2/v1": "cosim.EdgeMessage",
+    "/network/edge/v2/v3": "cosim.EdgeMessage",
+    "/network/edge/v3/v2": "cosim.EdgeMessage",
+}
+
+
+def test_channels_carry_valid_json_schemas_with_foxglove_names(run_file):
+    with open(run_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    channels = {channel.topic: channel for channel in summary.channels.values()}
+    assert {topic: summary.schemas[c.schema_id].name for topic, c in channels.items()} == EXPECTED_SCHEMAS
+    validators = {}
+    for topic, channel in channels.items():
+        schema = summary.schemas[channel.schema_id]
+        assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
+        document = json.loads(schema.data)
+        jsonschema.Draft202012Validator.check_schema(document)
+        validators[topic] = jsonschema.Draft202012Validator(document)
+
+    validated = {topic: 0 for topic in channels}
+    for _, channel, message, decoded in raw_messages(run_file):
+        if validated[channel.topic] < 5:  # a few of every channel
+            validators[channel.topic].validate(decoded)
+            validated[channel.topic] += 1
+    assert {topic for topic, count in validated.items() if count == 0} == {"/run/events"}
+
+
+def test_a_bad_record_fails_its_schema(run_file):
+    """The schemas say something: a record missing a field or with a short vector is invalid."""
+    with open(run_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    schema_id = next(c.schema_id for c in summary.channels.values() if c.topic == "/vessels/v1/record")
+    validator = jsonschema.Draft202012Validator(json.loads(summary.schemas[schema_id].data))
+    record = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/vessels/v1/record")
+    assert validator.is_valid(record)
+    assert not validator.is_valid({**record, "tau": record["tau"][:2]})
+    assert not validator.is_valid({key: value for key, value in record.items() if key != "zeta"})
+
+
+def test_transforms_and_scene_follow_each_vessel_pose(run_file):
+    tick = 121
+    _, vessels, _, _ = synthetic.step(tick)
+    log_time = round(synthetic.step_time(tick) * 1e9)
+    transforms, scenes = {}, []
+    for _, channel, message, decoded in raw_messages(run_file):
+        if channel.topic == "/tf" and message.log_time == log_time:
+            transforms[decoded["child_frame_id"]] = decoded
+        if channel.topic == "/scene/vessels" and message.log_time == log_time:
+            scenes.append(decoded)
+    assert len(transforms) == 3 and len(scenes) == 1
+    for vessel_id, record in vessels.items():
+        transform = transforms[f"vessel_{vessel_id}"]
+        assert transform["parent_frame_id"] == "world"
+        assert transform["translation"] == {"x": record["x"], "y": record["y"], "z": 0.0}
+        q = transform["rotation"]
+        assert math.isclose(math.hypot(q["z"], q["w"]), 1.0) and q["x"] == q["y"] == 0.0
+        # the body x axis rotated by q points along the heading psi
+        bow = (q["w"] ** 2 - q["z"] ** 2, 2.0 * q["w"] * q["z"])
+        assert bow == pytest.approx((math.cos(record["psi"]), math.sin(record["psi"])), abs=1e-12)
+
+    entities = {entity["id"]: entity for entity in scenes[0]["entities"]}
+    assert list(entities) == list(synthetic.VESSEL_IDS)
+    hull = entities["v2"]["lines"][0]
+    assert entities["v2"]["frame_id"] == "world"
+    assert hull["type"] == 1 and len(hull["points"]) >= 3  # LINE_LOOP outline
+    assert hull["pose"]["position"] == {"x": vessels["v2"]["x"], "y": vessels["v2"]["y"], "z": 0.0}
+    assert hull["pose"]["orientation"] == transforms["vessel_v2"]["rotation"]
+    assert entities["v2"]["texts"][0]["text"] == "v2"
+
+    paths = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/scene/paths")
+    for entity in paths["entities"]:
+        assert entity["frame_id"] == "world" and entity["lifetime"] == {"sec": 0, "nsec": 0}
+        assert entity["lines"][0]["type"] == 0  # LINE_STRIP
+
+
+def test_scenario_attachment_and_run_metadata_reproduce_the_run(run_file):
+    with open(run_file, "rb") as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        attachments = list(reader.iter_attachments())
+        metadata = {record.name: record.metadata for record in reader.iter_metadata()}
+    assert header.library == "cosim-fleet 0.1.0"
+    assert [(a.name, a.media_type, a.data.decode()) for a in attachments] == [
+        ("scenario.yaml", "application/yaml", synthetic.SCENARIO_YAML)
+    ]
+    run = {"run_id": "synthetic-0001", "scenario_name": "synthetic", "seed": "42", "created_by": "cosim-fleet 0.1.0"}
+    assert metadata["run"] == run
+    log = load_run(run_file)
+    assert log.run == run
+    assert log.scenario_yaml == synthetic.SCENARIO_YAML
+
+
+def test_non_finite_values_are_valid_json_and_come_back_as_nan(tmp_path):
+    path = tmp_path / "nan.mcap"
+    t, vessels, fleet, edges = synthetic.step(0)
+    vessels["v2"]["zeta"] = float("nan")
+    vessels["v3"]["tau"] = np.array([1.0, float("inf"), -2.0])
+    with RunLogWriter(**synthetic.writer_arguments(path)) as log:
+        log.write_step(0, t, vessels, fleet, edges)
+
+    def reject(constant):
+        raise AssertionError(f"non-standard JSON constant {constant}")
+
+    for _, _, message, _ in raw_messages(path):
+        json.loads(message.data, parse_constant=reject)
+    loaded = load_run(path)
+    assert np.isnan(loaded.vessels["v2"]["zeta"][0])
+    tau = loaded.vessels["v3"]["tau"][0]
+    assert tau[0] == 1.0 and np.isnan(tau[1]) and tau[2] == -2.0
+
+
+def test_steps_flushed_before_a_crash_are_recovered_without_the_footer(tmp_path):
+    path, snapshot = tmp_path / "run.mcap", tmp_path / "killed.mcap"
+    with RunLogWriter(**synthetic.writer_arguments(path), flush_every=5) as log:
+        for tick in range(23):
+            log.write_step(tick, *synthetic.step(tick))
+        shutil.copyfile(path, snapshot)  # what the disk holds if the process dies now
+    recovered = load_run(snapshot)
+    assert not recovered.complete
+    assert_steps_match(recovered, range(20))
+    assert recovered.scenario_yaml == synthetic.SCENARIO_YAML
+    assert recovered.run["run_id"] == "synthetic-0001"
+    assert set(recovered.paths) == set(synthetic.VESSEL_IDS)
+    finished = load_run(path)
+    assert finished.complete and len(finished.ticks) == 23
+
+
+def test_a_torn_last_chunk_is_dropped(tmp_path):
+    path, torn = tmp_path / "run.mcap", tmp_path / "torn.mcap"
+    with RunLogWriter(**synthetic.writer_arguments(path)) as log:
+        for tick in range(10):
+            log.write_step(tick, *synthetic.step(tick))
+            if tick == 8:
+                size_after_nine_steps = path.stat().st_size
+        size_after_ten_steps = path.stat().st_size
+    data = path.read_bytes()
+    torn.write_bytes(data[: (size_after_nine_steps + size_after_ten_steps) // 2])
+    recovered = load_run(torn)
+    assert not recovered.complete
+    assert_steps_match(recovered, range(9))
+
+
+def start_helper(path: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, str(HELPER), str(path), "100000", "0.02"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for_line(process: subprocess.Popen, wanted: str, timeout: float = 20.0) -> None:
+    """Read the helper's output until `wanted` appears, within a bounded time."""
+    deadline = time.monotonic() + timeout
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stdout, selectors.EVENT_READ)
+        while time.monotonic() < deadline:
+            if selector.select(timeout=max(deadline - time.monotonic(), 0.0)):
+                line = process.stdout.readline()
+                if line.strip() == wanted:
+                    return
+                if not line:
+                    break
+    process.kill()
+    process.wait(timeout=10)
+    raise AssertionError(f"helper never printed {wanted!r}: {process.stderr.read()}")
+
+
+def test_a_run_killed_with_sigkill_leaves_every_flushed_step(tmp_path):
+    path = tmp_path / "killed.mcap"
+    process = start_helper(path)
+    try:
+        wait_for_line(process, "flushed 30")
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=10)
+        process.stdout.close()
+        process.stderr.close()
+    recovered = load_run(path)
+    assert not recovered.complete
+    kept = len(recovered.ticks)
+    assert kept >= 31
+    assert_steps_match(recovered, range(kept))
+
+
+@pytest.mark.parametrize(
+    ("stop_signal", "returncode"),
+    [(signal.SIGTERM, 128 + signal.SIGTERM), (signal.SIGINT, -signal.SIGINT)],
+)
+def test_a_stop_signal_finishes_the_file(tmp_path, stop_signal, returncode):
+    path = tmp_path / "stopped.mcap"
+    process = start_helper(path)
+    try:
+        wait_for_line(process, "flushed 20")
+        process.send_signal(stop_signal)
+        assert process.wait(timeout=10) == returncode  # SIGINT: uncaught KeyboardInterrupt
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)
+        process.stdout.close()
+        process.stderr.close()
+    log = load_run(path)
+    assert log.complete
+    assert log.faults == [f"run stopped by {stop_signal.name}"]
+    assert len(log.ticks) >= 21
+    assert_steps_match(log, range(len(log.ticks)))
+
+
+class SignalOnRead(float):
+    """A value that sends SIGTERM to this process when the writer converts it, i.e. in the
+    middle of writing a step."""
+
+    def __float__(self) -> float:
+        os.kill(os.getpid(), signal.SIGTERM)
+        return float(self.real)
+
+
+def test_a_signal_inside_a_step_stops_the_run_after_that_step(tmp_path):
+    path = tmp_path / "deferred.mcap"
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit) as stopped:
+        with RunLogWriter(**synthetic.writer_arguments(path)) as log, finish_on_signals(log):
+            for tick in range(3):
+                log.write_step(tick, *synthetic.step(tick))
+            t, vessels, fleet, edges = synthetic.step(3)
+            vessels["v1"]["gamma"] = SignalOnRead(vessels["v1"]["gamma"])
+            log.write_step(3, t, vessels, fleet, edges)
+            raise AssertionError("write_step returned although SIGTERM arrived during it")
+    assert stopped.value.code == 143
+    assert signal.getsignal(signal.SIGTERM) is before
+    loaded = load_run(path)
+    assert loaded.complete
+    assert loaded.faults == ["run stopped by SIGTERM"]
+    assert_steps_match(loaded, range(4))  # step 3 is whole
+
+
+def test_handlers_are_restored_after_a_clean_run(tmp_path):
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    with RunLogWriter(**synthetic.writer_arguments(tmp_path / "clean.mcap")) as log, finish_on_signals(log):
+        assert signal.getsignal(signal.SIGTERM) is not before[signal.SIGTERM]
+        log.write_step(0, *synthetic.step(0))
+    assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_a_fault_is_recorded_before_close(tmp_path):
+    noted = tmp_path / "noted.mcap"
+    with RunLogWriter(**synthetic.writer_arguments(noted)) as log:
+        log.write_step(0, *synthetic.step(0))
+        log.note_fault("agent v2 missed the deadline of tick 1")
+    assert load_run(noted).faults == ["agent v2 missed the deadline of tick 1"]
+
+    raised = tmp_path / "raised.mcap"
+    with pytest.raises(RuntimeError):
+        with RunLogWriter(**synthetic.writer_arguments(raised)) as log:
+            log.write_step(0, *synthetic.step(0))
+            raise RuntimeError("plant of v3 diverged")
+    loaded = load_run(raised)
+    assert loaded.complete and loaded.faults == ["run ended by RuntimeError: plant of v3 diverged"]
+    assert loaded.ticks.tolist() == [0]
+
+
+def test_a_bad_step_writes_nothing_of_itself(tmp_path):
+    path = tmp_path / "bad.mcap"
+    with RunLogWriter(**synthetic.writer_arguments(path)) as log:
+        log.write_step(0, *synthetic.step(0))
+        t, vessels, fleet, edges = synthetic.step(1)
+        del vessels["v3"]["zeta"]
+        with pytest.raises(ValueError, match=r"^vessel 'v3' record: undeclared fields \[\], missing fields \['zeta'\]$"):
+            log.write_step(1, t, vessels, fleet, edges)
+        with pytest.raises(ValueError, match=r"^edge message 'v1' -> 'v3': not an edge of the graph$"):
+            log.write_step(1, *synthetic.step(1)[:3], [("v1", "v3", 0, 1.0)])
+        with pytest.raises(ValueError, match=r"^write_step: tick 0 does not follow tick 0$"):
+            log.write_step(0, *synthetic.step(0))
+        log.write_step(1, *synthetic.step(1))
+    assert_steps_match(load_run(path), range(2))
+
+
+def test_unreadable_files_name_the_file(tmp_path):
+    missing = tmp_path / "missing.mcap"
+    with pytest.raises(CosimError) as error:
+        load_run(missing)
+    assert str(error.value) == f"{missing}: no such run log"
+
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a log\n")
+    with pytest.raises(CosimError) as error:
+        load_run(text)
+    assert str(error.value) == f"{text}: not an MCAP file (wrong magic bytes)"
+
+    foreign = tmp_path / "foreign.mcap"
+    with open(foreign, "wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        writer.finish()
+    with pytest.raises(CosimError) as error:
+        load_run(foreign)
+    assert str(error.value) == f"{foreign}: MCAP file without cosim 'run' and 'layout' metadata, not a run log"
+
+
+def test_an_uncreatable_log_names_the_file(tmp_path):
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file where a directory should be\n")
+    path = blocker / "run.mcap"
+    with pytest.raises(CosimError, match="^" + re.escape(f"{path}: cannot create the run log (")):
+        RunLogWriter(**synthetic.writer_arguments(path))
+
+
+def foxglove_parsable(schema: dict, where: str) -> None:
+    """What Foxglove's JSON Schema parser accepts: objects with `properties`, each property an
+    enum of number constants or exactly one type (no `$ref`, no type lists)."""
+    assert schema.get("type") == "object" and isinstance(schema.get("properties"), dict), where
+    for name, field in schema["properties"].items():
+        if "oneOf" in field:
+            assert all(isinstance(option.get("const"), int) for option in field["oneOf"]), f"{where}.{name}"
+            continue
+        assert field.get("type") in ("boolean", "string", "number", "integer", "object", "array"), f"{where}.{name}"
+        if field["type"] == "object":
+            foxglove_parsable(field, f"{where}.{name}")
+        if field["type"] == "array":
+            items = field["items"]
+            if items.get("type") == "object":
+                foxglove_parsable(items, f"{where}.{name}[]")
+            else:
+                assert items.get("type") in ("boolean", "string", "number", "integer"), f"{where}.{name}[]"
+
+
+def test_schemas_stay_within_what_foxglove_parses(run_file):
+    with open(run_file, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    for schema in summary.schemas.values():
+        assert b"$ref" not in schema.data
+        foxglove_parsable(json.loads(schema.data), schema.name)
+
+
+def run_log_verb(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="cosim")
+    log_cli.register(parser.add_subparsers(dest="verb", required=True))
+    args = parser.parse_args(argv)
+    return args.handler(args)
+
+
+def test_log_summary_verb(run_file, tmp_path, capsys):
+    assert run_log_verb(["log", "summary", str(run_file)]) == 0
+    fields = ", ".join(synthetic.VESSEL_FIELDS)
+    assert capsys.readouterr().out.splitlines() == [
+        "run synthetic-0001: scenario synthetic, seed 42, written by cosim-fleet 0.1.0",
+        "file complete",
+        "200 steps, ticks 0..199, t = 0..49.75 s",
+        f"vessels v1, v2, v3; fields {fields}",
+        "fleet fields theta, V_c",
+        "edge v1 -> v2: 200 messages",
+        "edge v2 -> v1: 200 messages",
+        "edge v2 -> v3: 200 messages",
+        "edge v3 -> v2: 200 messages",
+    ]
+    with RunLogWriter(**synthetic.writer_arguments(tmp_path / "live.mcap"), flush_every=4) as log:
+        for tick in range(6):
+            log.write_step(tick, *synthetic.step(tick))
+        shutil.copyfile(tmp_path / "live.mcap", tmp_path / "killed.mcap")
+    run_log_verb(["log", "summary", str(tmp_path / "killed.mcap")])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1:3] == [
+        "file has no footer (killed run): whole steps recovered by linear scan",
+        "4 steps, ticks 0..3, t = 0..0.75 s",
+    ]
+
+
+def test_a_file_cut_at_any_byte_gives_whole_steps_or_a_clear_error(tmp_path):
+    """Wherever a crash truncates the file, the reader keeps a prefix of whole, exact steps or
+    says the file is no run log; it never fails with anything else."""
+    data = write_synthetic(tmp_path / "full.mcap", steps=30).read_bytes()
+    cut_file = tmp_path / "cut.mcap"
+    kept_counts = []
+    for cut in [*range(0, 400, 13), *range(400, len(data), len(data) // 80)]:
+        cut_file.write_bytes(data[:cut])
+        try:
+            log = load_run(cut_file)
+        except CosimError as error:
+            assert str(error).startswith(f"{cut_file}: "), error
+            continue
+        assert not log.complete
+        kept_counts.append(len(log.ticks))
+        if len(log.ticks):
+            assert_steps_match(log, range(len(log.ticks)))
+    assert kept_counts == sorted(kept_counts) and kept_counts[-1] >= 28

@@ -1,0 +1,324 @@
+"""The lockstep protocol over Zenoh with real agent processes on loopback.
+
+Each run's orchestrator runs in this process; agents are `zenoh_toy_agent.py` processes. Every
+wait is bounded and every process is ended by the `processes` fixture.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+import zenoh
+
+from cosim.errors import RunFault
+from cosim.transport import frames
+from cosim.transport.keys import RunKeys
+from cosim.transport.protocol import AgentStatus, Offer, Phase, StepAgent, TickInbox, blame_silent
+from cosim.transport.zenoh_agent import run_agent
+from cosim.transport.zenoh_orchestrator import run_orchestrator
+from cosim.transport.zenoh_session import ZenohSettings, build_config, open_session
+from zenoh_toy_agent import (
+    Consensus,
+    Processes,
+    decode_record,
+    free_ports,
+    read_line,
+    step_in_process,
+    toy_argv,
+    wait_exit,
+)
+
+FOUR = Consensus(
+    x0={"v1": 1.0, "v2": -2.0, "v3": 0.5, "v4": 3.25},
+    edges=(("v1", "v2"), ("v2", "v1"), ("v2", "v3"), ("v3", "v2"), ("v3", "v4"), ("v4", "v3"), ("v4", "v1")),
+)
+LINE = Consensus(
+    x0={"v1": 0.0, "v2": 1.0, "v3": 5.0},
+    edges=(("v1", "v2"), ("v2", "v1"), ("v2", "v3"), ("v3", "v2")),
+)
+
+
+def endpoint(port: int) -> str:
+    return f"tcp/127.0.0.1:{port}"
+
+
+@pytest.fixture
+def processes():
+    started = Processes()
+    try:
+        yield started
+    finally:
+        started.end_all()
+
+
+def start_agents(processes: Processes, consensus: Consensus, run_id: str, *, mode: str, router_port: int,
+                 **extra_args: str) -> dict[str, object]:
+    """One agent process per vessel; peers also listen on a port of their own for the mesh."""
+    own_ports = free_ports(len(consensus.vessels))
+    extra = [item for name, value in extra_args.items() for item in (f"--{name.replace('_', '-')}", value)]
+    agents = {}
+    for vessel, port in zip(consensus.vessels, own_ports):
+        listen = [endpoint(port)] if mode == "peer" else []
+        argv = toy_argv("agent", consensus, run_id, mode=mode, listen=listen, connect=[endpoint(router_port)],
+                        extra=["--vessel", vessel, *extra])
+        agents[vessel] = processes.start(argv)
+    return agents
+
+
+def orchestrate(consensus: Consensus, run_id: str, settings: ZenohSettings, ticks: int, **kwargs) -> list[list[bytes]]:
+    history: list[list[bytes]] = []
+
+    def on_records(tick: int, records: dict[str, bytes]) -> None:
+        assert tick == len(history)
+        assert list(records) == list(consensus.vessels)
+        history.append(list(records.values()))
+
+    run_orchestrator(consensus.vessels, RunKeys("cosim", run_id), settings, ticks=ticks, on_records=on_records,
+                     **kwargs)
+    return history
+
+
+def laplacian_trajectory(consensus: Consensus, ticks: int) -> np.ndarray:
+    """x_{k+1} = (I - gain L) x_k with L the in-degree Laplacian: the same law, written as numpy does it."""
+    index = {v: i for i, v in enumerate(consensus.vessels)}
+    adjacency = np.zeros((len(index), len(index)))
+    for source, target in consensus.edges:
+        adjacency[index[target], index[source]] = 1.0
+    laplacian = np.diag(adjacency.sum(axis=1)) - adjacency
+    x = np.array([consensus.x0[v] for v in consensus.vessels])
+    rows = []
+    for _ in range(ticks):
+        x = x - consensus.gain * laplacian @ x
+        rows.append(x)
+    return np.array(rows)
+
+
+def assert_matches_references(consensus: Consensus, history: list[list[bytes]], ticks: int) -> None:
+    assert history == step_in_process(consensus, ticks)  # bit-identical records
+    states = np.array([[decode_record(r) for r in row] for row in history])
+    np.testing.assert_allclose(states, laplacian_trajectory(consensus, ticks), rtol=0, atol=1e-12)
+
+
+def assert_exited_with_fault(agents: dict, vessels, expected: str) -> None:
+    for vessel in vessels:
+        code, stderr = wait_exit(agents[vessel], timeout=10)
+        assert code == 1, (vessel, code, stderr)
+        assert expected in stderr, (vessel, stderr)
+
+
+# ---- the per-tick inbox ----
+
+
+def test_inbox_keeps_first_frame_drops_stale_and_holds_future_ticks():
+    inbox = TickInbox(["v3", "v1"])
+    assert inbox.offer("v1", 0, b"a") is Offer.KEPT
+    assert inbox.offer("v1", 0, b"again") is Offer.DUPLICATE
+    assert inbox.offer("v3", 1, b"early") is Offer.KEPT
+    assert inbox.offer("v9", 0, b"x") is Offer.UNKNOWN_SENDER
+    assert inbox.offer("v1", 40, b"x") is Offer.TOO_EARLY
+    assert not inbox.is_complete(0) and inbox.missing(0) == ("v3",)
+    assert inbox.offer("v3", 0, b"c") is Offer.KEPT
+    assert list(inbox.take(0).items()) == [("v1", b"a"), ("v3", b"c")]
+    assert inbox.offer("v1", 0, b"late") is Offer.STALE
+    assert inbox.missing(1) == ("v1",)
+    assert inbox.offer("v1", 1, b"b") is Offer.KEPT
+    assert inbox.take(1) == {"v1": b"b", "v3": b"early"}
+
+
+def test_inbox_refuses_incomplete_or_taken_ticks():
+    inbox = TickInbox(["v1", "v2"])
+    inbox.offer("v2", 0, b"x")
+    with pytest.raises(ValueError, match="^tick 0 is incomplete: no frame yet from v1$"):
+        inbox.take(0)
+    inbox.offer("v1", 0, b"y")
+    inbox.take(0)
+    with pytest.raises(ValueError, match=r"^tick 0 was already taken \(next is 1\)$"):
+        inbox.take(0)
+    assert TickInbox([]).take(0) == {}
+
+
+def test_blame_falls_on_the_stuck_agent_not_on_those_waiting_for_it():
+    waiting_for_v2 = AgentStatus(6, Phase.MESSAGES, ("v2",))
+    assert blame_silent(["v1", "v2", "v3"], {"v1": waiting_for_v2, "v3": waiting_for_v2}, 6) == ("v2",)
+    stepping = AgentStatus(6, Phase.STEPPING)
+    assert blame_silent(["v1", "v2", "v3"], {"v1": waiting_for_v2, "v2": stepping, "v3": waiting_for_v2}, 6) == ("v2",)
+    # v1 waits for v3, which did send its record: v1's input was lost, so v1 is named.
+    assert blame_silent(["v1"], {"v1": AgentStatus(6, Phase.MESSAGES, ("v3",))}, 6) == ("v1",)
+    # Everyone waits for everyone: nobody can be singled out.
+    cycle = {"v1": AgentStatus(6, Phase.MESSAGES, ("v2",)), "v2": AgentStatus(6, Phase.MESSAGES, ("v1",))}
+    assert blame_silent(["v1", "v2"], cycle, 6) == ("v1", "v2")
+    assert AgentStatus.from_bytes(waiting_for_v2.to_bytes()) == waiting_for_v2
+
+
+def test_toy_agent_follows_the_step_agent_protocol():
+    assert isinstance(LINE.agent("v2"), StepAgent)
+    assert LINE.agent("v2").in_neighbours == ("v1", "v3")
+
+
+# ---- configuration ----
+
+
+def test_config_states_endpoints_and_disables_multicast():
+    config = build_config(ZenohSettings(mode="peer", listen=["tcp/127.0.0.1:7001"], connect=["tcp/127.0.0.1:7000"]))
+    assert config.get_json("mode") == '"peer"'
+    assert config.get_json("listen/endpoints") == '["tcp/127.0.0.1:7001"]'
+    assert config.get_json("connect/endpoints") == '["tcp/127.0.0.1:7000"]'
+    assert config.get_json("scouting/multicast/enabled") == "false"
+    assert config.get_json("scouting/gossip/enabled") == "true"
+    client = build_config(ZenohSettings(mode="client", connect=["tcp/127.0.0.1:7000"]))
+    assert client.get_json("scouting/gossip/enabled") == "false"
+    assert client.get_json("listen/endpoints") == "[]"
+
+
+def test_settings_reject_a_client_without_router_and_unknown_modes():
+    with pytest.raises(ValueError, match=r"^a zenoh client needs a router endpoint in `connect`"):
+        ZenohSettings(mode="client")
+    with pytest.raises(ValueError, match="^zenoh mode 'mesh' is not one of peer, client, router$"):
+        ZenohSettings(mode="mesh")
+
+
+# ---- start-up gating ----
+
+
+def test_agent_without_orchestrator_times_out_naming_what_is_missing():
+    settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
+    with pytest.raises(RunFault, match=r"^agent v1: start-up timed out after 0.5 s: no liveliness from v2, the orchestrator$"):
+        run_agent(LINE.agent("v1"), RunKeys("cosim", "lonely"), settings, start_timeout=0.5)
+
+
+def test_orchestrator_without_agents_names_them_at_start_up():
+    settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
+    with pytest.raises(RunFault, match=r"^agents v1, v2, v3 not ready within 0.5 s \(not alive: v1, v2, v3\)$"):
+        orchestrate(LINE, "empty", settings, ticks=3, start_timeout=0.5)
+
+
+# ---- whole runs ----
+
+
+def test_peer_mesh_matches_in_process_bit_for_bit(processes):
+    (port,) = free_ports(1)
+    agents = start_agents(processes, FOUR, "mesh", mode="peer", router_port=port)
+    history = orchestrate(FOUR, "mesh", ZenohSettings(mode="peer", listen=[endpoint(port)]), ticks=60)
+    assert_matches_references(FOUR, history, 60)
+    for process in agents.values():
+        assert wait_exit(process, timeout=10)[0] == 0
+
+
+def test_router_with_clients_matches_in_process_bit_for_bit(processes):
+    (port,) = free_ports(1)
+    agents = start_agents(processes, LINE, "star", mode="client", router_port=port)
+    history = orchestrate(LINE, "star", ZenohSettings(mode="router", listen=[endpoint(port)]), ticks=60)
+    assert_matches_references(LINE, history, 60)
+    for process in agents.values():
+        assert wait_exit(process, timeout=10)[0] == 0
+
+
+def test_concurrent_runs_on_one_router_never_mix(processes):
+    """Same vessel ids, different states and graphs, one shared router: only run ids keep them apart."""
+    other = Consensus(x0={"v1": 10.0, "v2": -4.0, "v3": 7.5}, edges=(("v1", "v2"), ("v2", "v3"), ("v3", "v1")))
+    (port,) = free_ports(1)
+    client = ZenohSettings(mode="client", connect=[endpoint(port)])
+    results: dict[str, object] = {}
+
+    def run(name: str, consensus: Consensus) -> None:
+        try:
+            results[name] = orchestrate(consensus, name, client, ticks=60)
+        except Exception as error:  # reported by the assertion below
+            results[name] = error
+
+    with open_session(ZenohSettings(mode="router", listen=[endpoint(port)])):
+        agents = {**{("a", v): p for v, p in start_agents(processes, LINE, "run-a", mode="client", router_port=port).items()},
+                  **{("b", v): p for v, p in start_agents(processes, other, "run-b", mode="client", router_port=port).items()}}
+        threads = [threading.Thread(target=run, args=("run-a", LINE)), threading.Thread(target=run, args=("run-b", other))]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(timeout=60)
+        assert not any(thread.is_alive() for thread in threads)
+        for process in agents.values():
+            assert wait_exit(process, timeout=10)[0] == 0
+    assert_matches_references(LINE, results["run-a"], 60)
+    assert_matches_references(other, results["run-b"], 60)
+
+
+# ---- faults ----
+
+
+def test_killed_agent_is_named_at_once_and_the_others_exit(processes):
+    (port,) = free_ports(1)
+    agents = start_agents(processes, LINE, "kill", mode="peer", router_port=port)
+    killed_at: list[float] = []
+
+    def on_tick(tick: int, records: dict[str, bytes]) -> None:
+        if tick == 5:
+            agents["v2"].send_signal(signal.SIGKILL)
+            killed_at.append(time.monotonic())
+
+    with pytest.raises(RunFault, match=r"^agent v2 died at tick (5|6) \(liveliness lost\)$"):
+        run_orchestrator(LINE.vessels, RunKeys("cosim", "kill"), ZenohSettings(listen=[endpoint(port)]),
+                         ticks=5000, on_records=on_tick)
+    assert time.monotonic() - killed_at[0] < 3.0
+    assert wait_exit(agents["v2"], timeout=5)[0] == -signal.SIGKILL
+    assert_exited_with_fault(agents, ["v1", "v3"], "run stopped by the orchestrator at tick")
+
+
+def test_stopped_agent_is_named_as_silent_after_the_deadline(processes):
+    (port,) = free_ports(1)
+    agents = start_agents(processes, LINE, "pause", mode="peer", router_port=port)
+    paused_at: list[float] = []
+
+    def on_tick(tick: int, records: dict[str, bytes]) -> None:
+        if tick == 5:
+            os.kill(agents["v2"].pid, signal.SIGSTOP)
+            paused_at.append(time.monotonic())
+
+    try:
+        with pytest.raises(RunFault, match=r"^agent v2 sent no record for tick (6|7) within 2.0 s$"):
+            run_orchestrator(LINE.vessels, RunKeys("cosim", "pause"), ZenohSettings(listen=[endpoint(port)]),
+                             ticks=5000, on_records=on_tick, deadline=2.0)
+        assert 2.0 <= time.monotonic() - paused_at[0] < 6.0
+        assert_exited_with_fault(agents, ["v1", "v3"], "sent no record for tick")
+    finally:
+        agents["v2"].send_signal(signal.SIGCONT)
+        agents["v2"].kill()
+
+
+def test_agents_exit_when_the_orchestrator_is_killed(processes):
+    (port,) = free_ports(1)
+    agents = start_agents(processes, LINE, "headless", mode="peer", router_port=port)
+    orchestrator = processes.start(
+        toy_argv("orchestrator", LINE, "headless", mode="peer", listen=[endpoint(port)],
+                 extra=["--ticks", "100000", "--announce-tick", "20", "--out", os.devnull]),
+        stdout=subprocess.PIPE,
+    )
+    assert read_line(orchestrator, timeout=20) == "tick 20\n"
+    orchestrator.kill()
+    killed_at = time.monotonic()
+    assert_exited_with_fault(agents, LINE.vessels, "orchestrator lost at tick")
+    assert time.monotonic() - killed_at < 5.0
+
+
+def test_stale_frames_on_the_wire_are_never_used(processes):
+    """A foreign writer replays frames of ticks already stepped on an agent's in-edge: results stay exact."""
+    (port,) = free_ports(1)
+    agents = start_agents(processes, LINE, "replay", mode="peer", router_port=port)
+    settings = ZenohSettings(listen=[endpoint(port)])
+    keys = RunKeys("cosim", "replay")
+    history: list[list[bytes]] = []
+    with open_session(ZenohSettings(connect=[endpoint(port)])) as intruder:
+        junk = intruder.declare_publisher(keys.edge("v1", "v2"), congestion_control=zenoh.CongestionControl.BLOCK)
+
+        def on_records(tick: int, records: dict[str, bytes]) -> None:
+            history.append(list(records.values()))
+            junk.put(frames.pack(tick, b"\xff" * 8))  # v2 has stepped this tick: stale on arrival
+
+        run_orchestrator(LINE.vessels, keys, settings, ticks=40, on_records=on_records)
+    assert_matches_references(LINE, history, 40)
+    for process in agents.values():
+        assert wait_exit(process, timeout=10)[0] == 0

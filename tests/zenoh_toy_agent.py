@@ -1,0 +1,230 @@
+"""A small real StepAgent for transport tests: discrete consensus on a directed graph.
+
+    x_i <- x_i + gain * sum_{j in N_i, sorted} (x_j - x_i)
+
+It exchanges float64 states, so its trajectory is checkable exactly against the same agents
+stepped by a plain in-process loop, and closely against numpy's Laplacian form. Run as a
+script it is one process of a Zenoh run: `agent` (one vessel) or `orchestrator`; the tests
+start such processes with the helpers at the end of this module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import selectors
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from cosim.errors import RunFault
+from cosim.transport.keys import RunKeys
+from cosim.transport.zenoh_agent import run_agent
+from cosim.transport.zenoh_orchestrator import run_orchestrator
+from cosim.transport.zenoh_session import ZenohSettings
+
+_STATE = struct.Struct("<d")
+
+
+@dataclass(frozen=True)
+class Consensus:
+    """Initial states, directed edges (source, target) and the gain of one toy run."""
+
+    x0: dict[str, float]
+    edges: tuple[tuple[str, str], ...]
+    gain: float = 0.1
+
+    @property
+    def vessels(self) -> tuple[str, ...]:
+        return tuple(sorted(self.x0))
+
+    def to_json(self) -> str:
+        return json.dumps({"x0": self.x0, "edges": self.edges, "gain": self.gain})
+
+    @classmethod
+    def from_json(cls, text: str) -> Consensus:
+        data = json.loads(text)
+        return cls(dict(data["x0"]), tuple((s, t) for s, t in data["edges"]), float(data["gain"]))
+
+    def agent(self, vessel: str) -> ConsensusAgent:
+        return ConsensusAgent(
+            vessel_id=vessel,
+            in_neighbours=tuple(sorted(s for s, t in self.edges if t == vessel)),
+            out_neighbours=tuple(sorted(t for s, t in self.edges if s == vessel)),
+            x=self.x0[vessel],
+            gain=self.gain,
+        )
+
+
+class ConsensusAgent:
+    def __init__(
+        self, vessel_id: str, in_neighbours: tuple[str, ...], out_neighbours: tuple[str, ...], x: float, gain: float
+    ) -> None:
+        self.vessel_id = vessel_id
+        self.in_neighbours = in_neighbours
+        self.out_neighbours = out_neighbours
+        self.x = x
+        self.gain = gain
+
+    def message(self, tick: int) -> bytes:
+        return _STATE.pack(self.x)
+
+    def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
+        pull = 0.0
+        for neighbour in self.in_neighbours:
+            (x_j,) = _STATE.unpack(inbox[neighbour])
+            pull += x_j - self.x
+        self.x = self.x + self.gain * pull
+        return _STATE.pack(self.x)
+
+
+def decode_record(record: bytes) -> float:
+    return _STATE.unpack(record)[0]
+
+
+def step_in_process(consensus: Consensus, ticks: int) -> list[list[bytes]]:
+    """The reference: the same agents stepped by a plain loop, records per tick in vessel order."""
+    agents = [consensus.agent(v) for v in consensus.vessels]
+    history = []
+    for tick in range(ticks):
+        sent = {agent.vessel_id: agent.message(tick) for agent in agents}
+        history.append([agent.step(tick, {j: sent[j] for j in agent.in_neighbours}) for agent in agents])
+    return history
+
+
+def _settings(args: argparse.Namespace) -> ZenohSettings:
+    return ZenohSettings(mode=args.mode, listen=args.listen, connect=args.connect, prefix=args.prefix)
+
+
+def _run_agent(args: argparse.Namespace) -> int:
+    consensus = Consensus.from_json(args.scenario)
+    keys = RunKeys(args.prefix, args.run_id)
+    run_agent(
+        consensus.agent(args.vessel), keys, _settings(args),
+        start_timeout=args.start_timeout, tick_timeout=args.tick_timeout,
+    )
+    return 0
+
+
+def _run_orchestrator(args: argparse.Namespace) -> int:
+    consensus = Consensus.from_json(args.scenario)
+    keys = RunKeys(args.prefix, args.run_id)
+    history: list[list[str]] = []
+
+    def on_records(tick: int, records: dict[str, bytes]) -> None:
+        history.append([records[v].hex() for v in consensus.vessels])
+        if tick == args.announce_tick:
+            print(f"tick {tick}", flush=True)
+
+    run_orchestrator(
+        consensus.vessels, keys, _settings(args), ticks=args.ticks, on_records=on_records,
+        deadline=args.deadline, start_timeout=args.start_timeout,
+    )
+    Path(args.out).write_text(json.dumps(history))
+    return 0
+
+
+# ---- launching toy runs as real processes (used by the tests) ----
+
+
+def free_ports(count: int) -> list[int]:
+    """Distinct ports free on 127.0.0.1 right now (held open together so none repeats)."""
+    sockets = []
+    try:
+        for _ in range(count):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.bind(("127.0.0.1", 0))
+            sockets.append(sock)
+        return [sock.getsockname()[1] for sock in sockets]
+    finally:
+        for sock in sockets:
+            sock.close()
+
+
+def toy_argv(role: str, consensus: Consensus, run_id: str, *, mode: str, listen: Sequence[str] = (),
+             connect: Sequence[str] = (), extra: Sequence[str] = ()) -> list[str]:
+    argv = [sys.executable, str(Path(__file__).resolve()), role, "--scenario", consensus.to_json(), "--run-id", run_id, "--mode", mode]
+    for endpoint in listen:
+        argv += ["--listen", endpoint]
+    for endpoint in connect:
+        argv += ["--connect", endpoint]
+    return argv + list(extra)
+
+
+class Processes:
+    """Every process a test starts, each ended (SIGCONT, then SIGKILL) when the test ends."""
+
+    def __init__(self) -> None:
+        self.started: list[subprocess.Popen] = []
+
+    def start(self, argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:
+        popen_kwargs.setdefault("stdout", subprocess.DEVNULL)
+        popen_kwargs.setdefault("stderr", subprocess.PIPE)
+        process = subprocess.Popen(list(argv), **popen_kwargs)
+        self.started.append(process)
+        return process
+
+    def end_all(self) -> None:
+        for process in self.started:
+            if process.poll() is None:
+                try:
+                    process.send_signal(signal.SIGCONT)  # a stopped process is resumed so nothing lingers
+                    process.kill()
+                except ProcessLookupError:
+                    pass
+        for process in self.started:
+            try:
+                process.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+def wait_exit(process: subprocess.Popen, timeout: float) -> tuple[int, str]:
+    """Return code and stderr of a process that must end within `timeout` seconds."""
+    _, stderr = process.communicate(timeout=timeout)
+    return process.returncode, (stderr or b"").decode()
+
+
+def read_line(process: subprocess.Popen, timeout: float) -> str:
+    """One line of the process's stdout, or '' if none came within `timeout` seconds."""
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            if selector.select(left):
+                return process.stdout.readline().decode()
+    return ""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("role", choices=["agent", "orchestrator"])
+    parser.add_argument("--scenario", required=True, help="Consensus as JSON")
+    parser.add_argument("--run-id", required=True)
+    parser.add_argument("--prefix", default="cosim")
+    parser.add_argument("--mode", default="peer", choices=["peer", "client", "router"])
+    parser.add_argument("--listen", action="append", default=[])
+    parser.add_argument("--connect", action="append", default=[])
+    parser.add_argument("--start-timeout", type=float, default=20.0)
+    parser.add_argument("--vessel", help="agent: which vessel")
+    parser.add_argument("--tick-timeout", type=float, default=20.0, help="agent: wait for a clock tick")
+    parser.add_argument("--ticks", type=int, default=10, help="orchestrator: ticks to run")
+    parser.add_argument("--deadline", type=float, default=10.0, help="orchestrator: wait for a record")
+    parser.add_argument("--out", help="orchestrator: JSON file of the records (hex) per tick")
+    parser.add_argument("--announce-tick", type=int, default=-1, help="orchestrator: print 'tick N' at that tick")
+    args = parser.parse_args(argv)
+    try:
+        return _run_agent(args) if args.role == "agent" else _run_orchestrator(args)
+    except RunFault as fault:
+        print(f"{args.role} {args.vessel or ''}: {fault}".replace("  ", " "), file=sys.stderr, flush=True)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
