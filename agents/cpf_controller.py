@@ -46,7 +46,7 @@ class CPFController:
         self.substeps = substeps
         self._true_current = np.asarray(true_current, dtype=float)
         self._true_phi_u = np.asarray(true_phi_u, dtype=float)
-        self._held: tuple[np.ndarray, np.ndarray, list[float]] | None = None
+        self._held: tuple[np.ndarray, np.ndarray, list[float], CPFEvaluation] | None = None
 
     def message(self) -> np.ndarray:
         return np.array([self.law.xi(self.c)])
@@ -56,15 +56,15 @@ class CPFController:
     ) -> tuple[np.ndarray, dict[str, float | np.ndarray]]:
         eta, nu_r = outputs[:3].copy(), outputs[3:6].copy()
         neighbour_xi = [float(m[0]) for m in neighbour_messages]
-        self._held = (eta, nu_r, neighbour_xi)
         evaluation = self.law.evaluate(eta, nu_r, self.c, neighbour_xi)
+        self._held = (eta, nu_r, neighbour_xi, evaluation)
         return evaluation.tau, self._record(evaluation)
 
     def advance(self, h: float) -> None:
         if self._held is None:
             raise RuntimeError("advance() before control(): nothing to hold over the step")
-        eta, nu_r, neighbour_xi = self._held
-        self.c, _ = integrate_controller(self.law, eta, nu_r, self.c, neighbour_xi, h, self.substeps)
+        eta, nu_r, neighbour_xi, start = self._held
+        self.c, _ = integrate_controller(self.law, eta, nu_r, self.c, neighbour_xi, h, self.substeps, start=start)
         self._held = None
 
     def _record(self, ev: CPFEvaluation) -> dict[str, float | np.ndarray]:

@@ -14,6 +14,7 @@ from cosim.errors import CosimError
 
 VERB_MODULES = [
     "cosim.run_cli",
+    "cosim.distributed_cli",
     "cosim.config.cli",
     "cosim.fmu.cli",
 ]

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,9 @@ from cosim.step_recorder import StepRecorder
 from cosim.summary import run_metrics
 from cosim.transport.inprocess import run_inprocess
 from cosim.transport.keys import RunKeys
+
+if TYPE_CHECKING:
+    from cosim.transport.zenoh_session import ZenohSettings
 
 PATH_DRAWING_POINTS = 400
 
@@ -108,14 +112,23 @@ def run_scenario(
     log_path: Path | None = None,
     on_step: Callable[[int], None] | None = None,
     figures: bool | None = None,
+    zenoh: "ZenohSettings | None" = None,
 ) -> RunResult:
-    """Run `scenario` on its configured transport; ticks 0..steps, the last one only recorded."""
+    """Run `scenario`; ticks 0..steps, the last one only recorded.
+
+    In process by default; over Zenoh with agents spawned here when the scenario says so; with
+    `zenoh` settings, as the orchestrator of agents started elsewhere (`cosim agent`).
+    """
     run_id = run_id or new_run_id()
     log_path = Path(log_path) if log_path is not None else scenario.log_path(run_id)
     started = time.perf_counter()
     with open_log(scenario, run_id, log_path) as writer, finish_on_signals(writer):
         recorder = make_recorder(scenario, writer, on_step)
-        if scenario.transport.kind == "inprocess":
+        if zenoh is not None:
+            from cosim.distributed import drive_zenoh
+
+            drive_zenoh(scenario, run_id, recorder, zenoh)
+        elif scenario.transport.kind == "inprocess":
             drive_inprocess(scenario, run_id, recorder)
         else:
             from cosim.distributed import drive_local_zenoh

@@ -325,6 +325,8 @@ def test_integrate_controller_is_rk4_of_the_held_system():
         c_next, evaluation = integrate_controller(law, eta, nu_r, c, neighbour_xi, h, substeps)
         assert evaluation.tau.tobytes() == start.tau.tobytes()
         np.testing.assert_allclose(c_next, held, rtol=1e-8, atol=1e-8 * np.abs(c).max())
+    reused = integrate_controller(law, eta, nu_r, c, neighbour_xi, h, start=start)
+    assert reused[0].tobytes() == integrate_controller(law, eta, nu_r, c, neighbour_xi, h)[0].tobytes()
     coarse = np.abs(integrate_controller(law, eta, nu_r, c, neighbour_xi, h, 1)[0] - held).max()
     fine = np.abs(integrate_controller(law, eta, nu_r, c, neighbour_xi, h, 2)[0] - held).max()
     assert fine < coarse / 10  # fourth order: halving the step divides the error by ~16

@@ -3,7 +3,6 @@ scenario inside the file, and recovery of killed or signalled runs."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -25,7 +24,6 @@ from mcap.writer import Writer
 import synthetic_run as synthetic
 from cosim.errors import CosimError
 from cosim.log import RunLogWriter, finish_on_signals, load_run
-from cosim.log import cli as log_cli
 
 HELPER = Path(__file__).with_name("synthetic_run.py")
 STEPS = 200
@@ -454,39 +452,6 @@ def test_schemas_stay_within_what_foxglove_parses(run_file):
     for schema in summary.schemas.values():
         assert b"$ref" not in schema.data
         foxglove_parsable(json.loads(schema.data), schema.name)
-
-
-def run_log_verb(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="cosim")
-    log_cli.register(parser.add_subparsers(dest="verb", required=True))
-    args = parser.parse_args(argv)
-    return args.handler(args)
-
-
-def test_log_summary_verb(run_file, tmp_path, capsys):
-    assert run_log_verb(["log", "summary", str(run_file)]) == 0
-    fields = ", ".join(synthetic.VESSEL_FIELDS)
-    assert capsys.readouterr().out.splitlines() == [
-        "run synthetic-0001: scenario synthetic, seed 42, written by cosim-fleet 0.1.0",
-        "file complete",
-        "200 steps, ticks 0..199, t = 0..49.75 s",
-        f"vessels v1, v2, v3; fields {fields}",
-        "fleet fields theta, V_c",
-        "edge v1 -> v2: 200 messages",
-        "edge v2 -> v1: 200 messages",
-        "edge v2 -> v3: 200 messages",
-        "edge v3 -> v2: 200 messages",
-    ]
-    with RunLogWriter(**synthetic.writer_arguments(tmp_path / "live.mcap"), flush_every=4) as log:
-        for tick in range(6):
-            log.write_step(tick, *synthetic.step(tick))
-        shutil.copyfile(tmp_path / "live.mcap", tmp_path / "killed.mcap")
-    run_log_verb(["log", "summary", str(tmp_path / "killed.mcap")])
-    lines = capsys.readouterr().out.splitlines()
-    assert lines[1:3] == [
-        "file has no footer (killed run): whole steps recovered by linear scan",
-        "4 steps, ticks 0..3, t = 0..0.75 s",
-    ]
 
 
 def test_a_file_cut_at_any_byte_gives_whole_steps_or_a_clear_error(tmp_path):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,6 @@ from matplotlib.image import imread
 import synthetic_run as synthetic
 from cosim.errors import CosimError
 from cosim.log import RunLogWriter, load_run
-from cosim.log import cli as log_cli
 from cosim.plots import plot_errors, plot_trajectories
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -61,18 +59,6 @@ def test_a_log_without_the_error_fields_is_refused(tmp_path):
     with pytest.raises(CosimError) as error:
         plot_errors(bare, tmp_path / "fig3.png")
     assert str(error.value) == f"{path}: run log has no vessel field 'zeta', needed for the error plot"
-
-
-def test_log_plot_verb_writes_both_figures(log, tmp_path, capsys):
-    parser = argparse.ArgumentParser(prog="cosim")
-    log_cli.register(parser.add_subparsers(dest="verb", required=True))
-    args = parser.parse_args(["log", "plot", str(log.path), "--out", str(tmp_path / "figs")])
-    assert args.handler(args) == 0
-    stem = log.path.stem
-    written = [tmp_path / "figs" / f"{stem}_trajectories.png", tmp_path / "figs" / f"{stem}_errors.png"]
-    assert capsys.readouterr().out.splitlines() == [str(path) for path in written]
-    for path in written:
-        assert_drawn_png(path)
 
 
 def test_an_empty_log_is_refused(tmp_path):

@@ -199,6 +199,7 @@ def integrate_controller(
     neighbour_xi: Sequence[float],
     h: float,
     substeps: int = 1,
+    start: CPFEvaluation | None = None,
 ) -> tuple[np.ndarray, CPFEvaluation]:
     """Advance the controller state over one tick [t, t + h]; return (c(t + h), evaluation at t).
 
@@ -208,8 +209,12 @@ def integrate_controller(
     protocol exchanges xi_j once per tick and samples the plant once per tick, so this is the
     most any agent can know; and it is deterministic, depending only on the tick's inputs, so
     every placement of agents gives bit-identical results. The coupling error is O(h).
+
+    `start`, if given, must be `law.evaluate(eta, nu_r, c, neighbour_xi)` already computed
+    this tick (saves one evaluation when the force was needed before the step).
     """
-    start = law.evaluate(eta, nu_r, c, neighbour_xi)
+    if start is None:
+        start = law.evaluate(eta, nu_r, c, neighbour_xi)
     dt = h / substeps
     x = np.array(c, dtype=float)
     for step in range(substeps):

@@ -52,15 +52,21 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
 
 
 def scenario_from_mapping(
-    data: Mapping[str, Any], source: str = "<mapping>", base_dir: str | Path | None = None
+    data: Mapping[str, Any],
+    source: str = "<mapping>",
+    base_dir: str | Path | None = None,
+    overrides: Sequence[str] = (),
 ) -> Scenario:
     """A scenario from already-parsed data (batches). `source` names it in errors; relative
-    paths (extends, FMU files) are relative to `base_dir`, by default the working directory."""
+    paths (extends, FMU files) are relative to `base_dir`, by default the working directory;
+    `overrides` as for `load_scenario`."""
+    if isinstance(overrides, str):
+        raise TypeError("overrides must be a sequence of 'KEY=VALUE' strings, not one string")
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: expected a mapping of scenario keys, got {show(data)}")
     directory = Path(base_dir) if base_dir is not None else Path.cwd()
     layers = _layers(copy.deepcopy(dict(data)), source, directory, ())
-    return _build(layers, (), source)
+    return _build(layers, overrides, source)
 
 
 def _build(layers: list[_Layer], overrides: Sequence[str], label: str) -> Scenario:

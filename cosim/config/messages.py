@@ -7,6 +7,7 @@ input; here it becomes a key path such as ``vessels[1].path`` and a sentence suc
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from pydantic import ValidationError
@@ -50,6 +51,8 @@ def show(value: Any, limit: int = 60) -> str:
         text = "null"
     elif isinstance(value, bool):
         text = "true" if value else "false"
+    elif isinstance(value, float) and not math.isfinite(value):
+        text = ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
     elif isinstance(value, (list, tuple)):
         text = "[" + ", ".join(show(item, limit) for item in value) + "]"
     elif isinstance(value, dict):
@@ -70,7 +73,7 @@ def describe(error: dict[str, Any]) -> tuple[KeyPath, str]:
     if kind == "cosim_located":
         return loc + tuple(ctx["at"]), ctx["message"]
     if kind == "cosim_unknown_key":
-        return loc + (ctx["key"],), ctx["message"]
+        return loc + (show(ctx["key"]) if not isinstance(ctx["key"], str) else ctx["key"],), ctx["message"]
     if kind == "missing":
         return loc, "required key is missing"
     if kind == "extra_forbidden":
@@ -79,7 +82,7 @@ def describe(error: dict[str, Any]) -> tuple[KeyPath, str]:
         return loc, f"expected {_EXPECTED[kind]}, got {show(given)}"
     if kind in _BOUNDS:
         bound = ctx[_BOUND_KEYS[kind]]
-        return loc, f"expected a number {_BOUNDS[kind]} {bound}, got {show(given)}"
+        return loc, f"expected a number {_BOUNDS[kind]} {bound:g}, got {show(given)}"
     if kind == "literal_error":
         return loc, f"expected {ctx['expected']}, got {show(given)}"
     message = str(error.get("msg", kind))

@@ -17,28 +17,32 @@ import yaml
 from cosim.errors import ConfigError
 
 
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
 class _ScenarioLoader(yaml.SafeLoader):
     """SafeLoader with duplicate-key detection and YAML 1.2 exponent floats."""
 
 
 _ScenarioLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."),
+    "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789.")
 )
 
 
 def _construct_unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
-    loader.flatten_mapping(node)
-    mapping: dict = {}
-    for key_node, value_node in node.value:
+    """A mapping whose explicit keys are distinct (keys merged in with `<<` may be overridden)."""
+    explicit: set = set()
+    for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:
+            continue
         key = loader.construct_object(key_node, deep=True)
-        if key in mapping:
+        if key in explicit:
             raise yaml.constructor.ConstructorError(
                 None, None, f"duplicate key {key!r}", key_node.start_mark
             )
-        mapping[key] = loader.construct_object(value_node, deep=True)
-    return mapping
+        explicit.add(key)
+    return loader.construct_mapping(node, deep=True)
 
 
 _ScenarioLoader.add_constructor(
@@ -87,6 +91,10 @@ class _ScenarioDumper(yaml.SafeDumper):
 
 
 _ScenarioDumper.add_representer(list, _ScenarioDumper.represent_list)
+# so that strings the loader would read as exponent floats ('1e3') are written quoted
+_ScenarioDumper.add_implicit_resolver(
+    "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789.")
+)
 
 
 def dump_yaml(data: Any) -> str:

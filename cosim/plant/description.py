@@ -47,6 +47,7 @@ class FmuDescription:
     kind: Kind
     interface: ModelExchange | CoSimulation
     variables: dict[str, ModelVariable]
+    needs_completed_step: bool  # model exchange: must completedIntegratorStep follow each step?
 
     @property
     def model_identifier(self) -> str:
@@ -124,7 +125,7 @@ class FmuDescription:
 def describe(path: str | Path, interface: Interface = "auto", fmi_version: int | None = None) -> FmuDescription:
     """Check the FMU at ``path`` against the request and return its description."""
     path = Path(path)
-    fmi_major = _check_archive(path)
+    fmi_major, root = _check_archive(path)
     if fmi_version is not None and fmi_version != fmi_major:
         raise FmuError(f"{path}: is an FMI {fmi_major}.0 FMU but FMI {fmi_version} was requested")
     model = _read_model(path)
@@ -132,11 +133,11 @@ def describe(path: str | Path, interface: Interface = "auto", fmi_version: int |
     described = model.modelExchange if kind == "me" else model.coSimulation
     _check_binary(path, fmi_major, described.modelIdentifier)
     variables = {v.name: v for v in model.modelVariables}
-    return FmuDescription(path, model, fmi_major, kind, described, variables)
+    return FmuDescription(path, model, fmi_major, kind, described, variables, _needs_completed_step(root, fmi_major))
 
 
-def _check_archive(path: Path) -> int:
-    """The FMU's major FMI version, after checking the archive and that its XML parses."""
+def _check_archive(path: Path) -> tuple[int, etree._Element]:
+    """The FMU's major FMI version and its parsed XML, after checking the archive."""
     if not path.is_file():
         raise FmuError(f"{path}: no such file")
     if not zipfile.is_zipfile(path):
@@ -152,10 +153,21 @@ def _check_archive(path: Path) -> int:
         raise FmuError(f"{path}: modelDescription.xml is not valid XML: {error}") from None
     version = root.get("fmiVersion")
     if version == "2.0":
-        return 2
+        return 2, root
     if version is not None and version.startswith("3."):
-        return 3
+        return 3, root
     raise FmuError(f"{path}: FMI version {version!r} is not supported (expected 2.0 or 3.x)")
+
+
+def _needs_completed_step(root: etree._Element, fmi_major: int) -> bool:
+    """FMI 2 says completedIntegratorStepNotNeeded (default false), FMI 3 the opposite,
+    needsCompletedIntegratorStep (default false); fmpy reads neither for FMI 2, so read the XML."""
+    element = root.find("ModelExchange")
+    if element is None:
+        return False
+    if fmi_major == 2:
+        return element.get("completedIntegratorStepNotNeeded", "false") != "true"
+    return element.get("needsCompletedIntegratorStep", "false") == "true"
 
 
 def _read_model(path: Path) -> ModelDescription:

@@ -47,6 +47,7 @@ class RealBlock:
         self.n = c_size_t(n)
         # numpy view sharing the buffer: the FMU writes, the plant reads without a copy
         self.view = np.frombuffer(self.values, dtype=np.float64) if n else np.zeros(0)
+        self.args: tuple = ()  # the raw set/get call's arguments, filled in by FmiAccess.real_block
 
 
 @dataclass(frozen=True)
@@ -104,8 +105,8 @@ class FmiAccess(ABC):
             shutil.rmtree(self._unzipped, ignore_errors=True)
             raise FmuError(f"{self.path}: cannot load its binary: {error}") from None
         dll = self.fmu.dll
-        self._set_real: RawFunction = dll[self._set_real_name]
-        self._get_real: RawFunction = dll[self._get_real_name]
+        self.set_real_raw: RawFunction = dll[self._set_real_name]
+        self.get_real_raw: RawFunction = dll[self._get_real_name]
         nx = description.state_count if self.kind == "me" else 0
         nz = description.event_indicator_count if self.kind == "me" else 0
         self.nx, self.nz = nx, nz
@@ -140,6 +141,16 @@ class FmiAccess(ABC):
             raise self.error(failure.function, failure.status) from None
 
     # -- real-valued batches (the ports), raw ------------------------------------------
+
+    def real_block(self, value_references: Sequence[int]) -> RealBlock:
+        """A batch of real variables to set or get together with one raw call."""
+        block = RealBlock(value_references)
+        block.args = self.real_args(block)
+        return block
+
+    @abstractmethod
+    def real_args(self, block: RealBlock) -> tuple:
+        """Arguments of the raw set/get real call for ``block``."""
 
     @abstractmethod
     def write_reals(self, block: RealBlock) -> None:
@@ -202,9 +213,12 @@ class FmiAccess(ABC):
                 self.raw.names["get_event_indicators"],
             )
 
-    @abstractmethod
     def completed_step(self) -> tuple[bool, bool]:
-        """(enter event mode, terminate) after an accepted integrator step."""
+        """(enter event mode, terminate) after an accepted integrator step; skipped where the
+        FMU declares it does not need the call."""
+        if self.description.needs_completed_step:
+            self.check(self.raw.completed_step(self.c, *self.completed_args), self.raw.names["completed_step"])
+        return bool(self.enter_flag.value), bool(self.terminate_flag.value)
 
     def nominals(self, buffer: Any, n: int) -> None:
         self._call(self.fmu.getNominalsOfContinuousStates, buffer, n)
@@ -292,13 +306,16 @@ class Fmi2Access(FmiAccess):
         self._do_step: RawFunction = self.fmu.dll["fmi2DoStep"]
         self._step_size = c_double(0.0)
 
+    def real_args(self, block: RealBlock) -> tuple:
+        return self.c, block.vrs, block.n, block.values
+
     def write_reals(self, block: RealBlock) -> None:
-        status = self._set_real(self.c, block.vrs, block.n, block.values)
+        status = self.set_real_raw(*block.args)
         if status:
             self.check(status, "fmi2SetReal")
 
     def read_reals(self, block: RealBlock) -> None:
-        status = self._get_real(self.c, block.vrs, block.n, block.values)
+        status = self.get_real_raw(*block.args)
         if status:
             self.check(status, "fmi2GetReal")
 
@@ -325,9 +342,6 @@ class Fmi2Access(FmiAccess):
         kind = {"Real": "float", "Boolean": "bool"}.get(setter, "int")
         return setter, self._convert(variable, value, kind)
 
-    def completed_step(self) -> tuple[bool, bool]:
-        self.check(self.raw.completed_step(self.c, *self.completed_args), "fmi2CompletedIntegratorStep")
-        return bool(self.enter_flag.value), bool(self.terminate_flag.value)
 
     def update_discrete_states(self) -> EventUpdate:
         needed, terminate, _, changed, defined, next_time = self._call(self.fmu.newDiscreteStates)
@@ -374,13 +388,16 @@ class Fmi3Access(FmiAccess):
             byref(self._early_return), byref(self._last_time),
         )
 
+    def real_args(self, block: RealBlock) -> tuple:
+        return self.c, block.vrs, block.n, block.values, block.n
+
     def write_reals(self, block: RealBlock) -> None:
-        status = self._set_real(self.c, block.vrs, block.n, block.values, block.n)
+        status = self.set_real_raw(*block.args)
         if status:
             self.check(status, "fmi3SetFloat64")
 
     def read_reals(self, block: RealBlock) -> None:
-        status = self._get_real(self.c, block.vrs, block.n, block.values, block.n)
+        status = self.get_real_raw(*block.args)
         if status:
             self.check(status, "fmi3GetFloat64")
 
@@ -411,9 +428,6 @@ class Fmi3Access(FmiAccess):
             return "Boolean", self._convert(variable, value, "bool")
         raise FmuError(f"{self.path}: variable {variable.name!r} is of type {variable.type}, not a number")
 
-    def completed_step(self) -> tuple[bool, bool]:
-        self.check(self.raw.completed_step(self.c, *self.completed_args), "fmi3CompletedIntegratorStep")
-        return bool(self.enter_flag.value), bool(self.terminate_flag.value)
 
     def update_discrete_states(self) -> EventUpdate:
         needed, terminate, _, changed, defined, next_time = self._call(self.fmu.updateDiscreteStates)

@@ -31,6 +31,7 @@ class Rk4Stepper:
         self.x = list(access.x)  # states at the FMU's current time
         self.z = list(access.z)  # event indicators there: the domains a crossing is judged from
         self._substep = plain_substep(access)
+        self._enter, self._terminate = access.enter_flag, access.terminate_flag
 
     # -- state capture (the FMU state holds the rest) ------------------------------------
 
@@ -50,6 +51,10 @@ class Rk4Stepper:
         """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
         if self.access.nz or self.next_time_event is not None:
             self._advance_with_events(t0, t1, 0, t0)
+        elif self.substeps == 1:
+            self.x = self._substep(self.x, t0, t1)
+            if self._enter.value or self._terminate.value:
+                self._step_event(t1)
         else:
             self._advance_plain(t0, t1)
 

@@ -87,9 +87,13 @@ class Plant:
         self._in = inputs
         self._out = outputs
         self._time = float(start_time)
+        self._time_tolerance = _TIME_TOLERANCE * max(1.0, abs(self._time))
+        self._input_count = len(self.input_names)
+        self._advance = stepper.advance
         self._states: dict[int, PlantState] = {}
         self._closed = False
         self._failure: FmuError | None = None
+        self._unusable = False  # closed or failed: checked on every step, so one flag
 
     # -- what it is -------------------------------------------------------------------
 
@@ -117,7 +121,7 @@ class Plant:
         try:
             self._access.read_reals(self._out.block)
         except FmuError as failure:
-            self._failure = failure
+            self._fail(failure)
             raise
         return self._canonical_outputs()
 
@@ -129,32 +133,45 @@ class Plant:
         next call: copy it to keep it.
         """
         now = self._time
-        if abs(t - now) > _TIME_TOLERANCE * max(1.0, abs(now)):
-            raise ValueError(f"{self.path}: step starts at t={t!r} but the plant is at t={now!r}")
-        if not h > 0.0:
-            raise ValueError(f"{self.path}: step size must be positive, got h={h!r}")
-        if len(inputs) != len(self.input_names):
-            raise ValueError(
-                f"{self.path}: expected {len(self.input_names)} inputs {self.input_names}, got {len(inputs)}"
-            )
-        self._usable()
-        t1 = t + h
+        if not -self._time_tolerance <= t - now <= self._time_tolerance or not h > 0.0:
+            self._bad_step(t, h)
+        if len(inputs) != self._input_count:
+            self._bad_inputs(inputs)
+        if self._unusable:
+            self._usable()
         port = self._in
         if port.identity:
-            port.block.view[:] = inputs
+            port.block.values[:] = inputs
         else:
             np.multiply(inputs, port.scale, out=port.block.view)
             port.block.view += port.offset
+        t1 = t + h
         access = self._access
         try:
             access.write_reals(port.block)
-            self._stepper.advance(now, t1)
+            self._advance(now, t1)
             access.read_reals(self._out.block)
         except FmuError as failure:
-            self._failure = failure
+            self._fail(failure)
             raise
         self._time = t1
-        return self._canonical_outputs()
+        self._time_tolerance = _TIME_TOLERANCE * max(1.0, abs(t1))
+        port = self._out
+        if port.identity:
+            return port.block.view
+        np.multiply(port.block.view, port.scale, out=port.canonical)
+        port.canonical += port.offset
+        return port.canonical
+
+    def _bad_step(self, t: float, h: float) -> None:
+        if not h > 0.0:
+            raise ValueError(f"{self.path}: step size must be positive, got h={h!r}")
+        raise ValueError(f"{self.path}: step starts at t={t!r} but the plant is at t={self._time!r}")
+
+    def _bad_inputs(self, inputs: Sequence[float] | np.ndarray) -> None:
+        raise ValueError(
+            f"{self.path}: expected {self._input_count} inputs {self.input_names}, got {len(inputs)}"
+        )
 
     def _canonical_outputs(self) -> np.ndarray:
         port = self._out
@@ -164,11 +181,16 @@ class Plant:
         port.canonical += port.offset
         return port.canonical
 
+    def _fail(self, failure: FmuError) -> None:
+        self._failure = failure
+        self._unusable = True
+
     def _usable(self) -> None:
         if self._closed:
             raise ValueError(f"{self.path}: the plant is closed")
         if self._failure is not None:
-            raise FmuError(f"{self.path}: the plant cannot go on after an earlier failure ({self._failure})")
+            earlier = str(self._failure).removeprefix(f"{self.path}: ")
+            raise FmuError(f"{self.path}: the plant cannot go on after its FMU failed: {earlier}")
 
     # -- variables by the FMU's own names ------------------------------------------------
 
@@ -227,6 +249,7 @@ class Plant:
 
     def _restore(self, time: float, integrator: float | None) -> None:
         self._time = time
+        self._time_tolerance = _TIME_TOLERANCE * max(1.0, abs(time))
         self._access.time.value = time
         self._stepper.restore(integrator)
 
@@ -243,6 +266,7 @@ class Plant:
         finally:
             self._states.clear()
             self._closed = True
+            self._unusable = True
             self._access.close()
 
     def __enter__(self) -> Plant:
@@ -287,8 +311,8 @@ def open_plant(
         stepper = _stepper(description, access, solver, start_time)
         plant = Plant(
             description, access, stepper, inputs, outputs,
-            _Ports(input_bindings, RealBlock(input_vrs)),
-            _Ports(output_bindings, RealBlock(output_vrs)),
+            _Ports(input_bindings, access.real_block(input_vrs)),
+            _Ports(output_bindings, access.real_block(output_vrs)),
             start_time,
         )
         plant.outputs()

@@ -2,7 +2,7 @@
 
 Per sub-step it makes the FMI calls RK4 needs and no others (k1 needs none but
 getDerivatives: the FMU is already at the sub-step's start): 4 getDerivatives, 2 setTime,
-4 setContinuousStates, 1 completedIntegratorStep. The arithmetic is on Python floats, written
+4 setContinuousStates, and completedIntegratorStep unless the FMU declares it unneeded. The arithmetic is on Python floats, written
 out per state: for a handful of states a loop (comprehension or numpy call) costs more than
 the arithmetic itself. The source is generated for the FMU's number of states, once.
 
@@ -29,7 +29,7 @@ def _call(expression: str, role: str) -> list[str]:
 
 
 @cache
-def _source(nx: int) -> str:
+def _source(nx: int, completed_step: bool) -> str:
     a, p, q, r, w = (_names(letter, nx) for letter in "apqrw")
 
     def target(names: list[str]) -> str:
@@ -45,28 +45,28 @@ def _source(nx: int) -> str:
         "    hh = 0.5 * h",
         *_call("get_d(c, db, nx)", "get_derivatives"),
         f"    {target(a)} = x0",
-        f"    {target(p)} = db[:]",
+        f"    {target(p)} = derivatives",
         "    tm.value = ta + hh",
         *_call("set_t(c, tm)", "set_time"),
         stage("hh", p),
         *_call("set_x(c, xb, nx)", "set_states"),
         *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(q)} = db[:]",
+        f"    {target(q)} = derivatives",
         stage("hh", q),
         *_call("set_x(c, xb, nx)", "set_states"),
         *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(r)} = db[:]",
+        f"    {target(r)} = derivatives",
         "    tm.value = tb",
         *_call("set_t(c, tm)", "set_time"),
         stage("h", r),
         *_call("set_x(c, xb, nx)", "set_states"),
         *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(w)} = db[:]",
+        f"    {target(w)} = derivatives",
         "    h6 = h / 6.0",
         f"    x1 = [{final}]",
         "    xb[:] = x1",
         *_call("set_x(c, xb, nx)", "set_states"),
-        *_call("completed(c, *completed_args)", "completed_step"),
+        *(_call("completed(c, *completed_args)", "completed_step") if completed_step else []),
         "    return x1",
     ]
     return "\n".join(lines) + "\n"
@@ -87,10 +87,13 @@ def plain_substep(access: FmiAccess) -> Substep:
         "tm": access.time,
         "xb": access.x,
         "db": access.dx,
+        # unpacking a memoryview of the buffer is the cheapest way to Python floats
+        "derivatives": memoryview(access.dx).cast("B").cast("d"),
         "nx": access.nx_c,
         "check": access.check,
         "names": raw.names,
     }
-    code = compile(_source(access.nx), f"<rk4 substep, {access.nx} states>", "exec")
+    source = _source(access.nx, access.description.needs_completed_step)
+    code = compile(source, f"<rk4 substep, {access.nx} states>", "exec")
     exec(code, namespace)
     return namespace["substep"]

@@ -1,0 +1,70 @@
+"""Verbs for runs across machines: `cosim agent` (one vessel here) and `cosim orchestrate`."""
+
+from __future__ import annotations
+
+import argparse
+
+from cosim.config import load_scenario
+from cosim.run_cli import add_scenario_arguments, console, print_summary
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--run-id", required=True, help="run id shared by the orchestrator and all its agents")
+    parser.add_argument("--mode", choices=("peer", "client", "router"), help="zenoh session mode (default: the scenario's)")
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    parser.add_argument("--connect", action="append", metavar="ENDPOINT", help="endpoint to connect to, e.g. tcp/10.0.0.1:7447 (repeatable)")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    agent = subparsers.add_parser("agent", help="run one vessel's agent (and its plant) on this machine")
+    add_scenario_arguments(agent)
+    agent.add_argument("--vessel", required=True, help="vessel id in the scenario")
+    add_zenoh_arguments(agent)
+    agent.set_defaults(handler=agent_command)
+
+    orchestrate = subparsers.add_parser("orchestrate", help="run the lockstep clock and the log of a distributed run")
+    add_scenario_arguments(orchestrate)
+    add_zenoh_arguments(orchestrate)
+    orchestrate.add_argument("--log", type=type(""), help="MCAP file to write (default: the scenario's log.path)")
+    orchestrate.add_argument("--no-figures", action="store_true", help="skip the trajectory and error figures")
+    orchestrate.set_defaults(handler=orchestrate_command)
+
+
+def agent_command(args: argparse.Namespace) -> int:
+    from cosim.assembly import build_agent
+    from cosim.distributed import settings_for
+    from cosim.errors import ConfigError
+    from cosim.transport.zenoh_agent import run_agent
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    ids = [v.id for v in scenario.vessels]
+    if args.vessel not in ids:
+        raise ConfigError(f"{args.scenario}: vessels: no vessel {args.vessel!r} (vessels: {', '.join(ids)})")
+    settings = settings_for(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
+    agent = build_agent(scenario, ids.index(args.vessel))
+    try:
+        ticks = run_agent(agent, settings.run_keys(args.run_id), settings, tick_timeout=max(30.0, 3 * scenario.transport.deadline))
+    finally:
+        agent.close()
+    console.print(f"agent {args.vessel}: {ticks} ticks")
+    return 0
+
+
+def orchestrate_command(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cosim.distributed import settings_for
+    from cosim.run import run_scenario
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    settings = settings_for(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
+    console.print(f"run {args.run_id}: waiting for agents {', '.join(v.id for v in scenario.vessels)}")
+    result = run_scenario(
+        scenario, run_id=args.run_id, log_path=Path(args.log) if args.log else None,
+        figures=False if args.no_figures else None, zenoh=settings,
+    )
+    from cosim.log.reader import load_run
+
+    print_summary(load_run(result.log_path), result.metrics)
+    console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")
+    return 0
