@@ -12,7 +12,7 @@ from rich.table import Table
 
 from cosim.config import load_scenario
 from cosim.log.reader import RunLog, load_run
-from cosim.summary import run_metrics
+from cosim.summary import THETA_TOLERANCE, Z1_TOLERANCE, ZETA_TOLERANCE, run_metrics
 
 console = Console(stderr=True)
 
@@ -81,7 +81,7 @@ def print_summary(log: RunLog, metrics: dict[str, float]) -> None:
     converge = metrics["time_to_converge"]
     console.print(
         f"|theta| final {metrics['theta_final']:.4f} (peak {metrics['theta_peak']:.2f});  "
-        + ("never converged" if math.isnan(converge) else f"converged (|z1|<0.1, |zeta|<0.01, |theta|<0.1) from t = {converge:.1f} s")
+        + ("never converged" if math.isnan(converge) else f"converged (|z1| < {Z1_TOLERANCE} m, |zeta| < {ZETA_TOLERANCE} m/s, |theta| < {THETA_TOLERANCE}) from t = {converge:.1f} s")
     )
 
 

@@ -12,9 +12,9 @@ import numpy as np
 from cosim.log.reader import RunLog
 
 # A vessel counts as converged when it is on its path, at its speed and in formation.
-Z1_TOLERANCE = 0.1  # |z1| (m, rad mixed as in the paper's Fig. 3)
+Z1_TOLERANCE = 0.5  # |z1| (m, rad mixed as in the paper's Fig. 3)
 ZETA_TOLERANCE = 0.01  # m/s
-THETA_TOLERANCE = 0.1  # |theta|, units of xi (m of the leader's path)
+THETA_TOLERANCE = 0.05  # |theta|, units of xi (m of the leader's path)
 
 
 def time_to_converge(t: np.ndarray, within: np.ndarray) -> float:

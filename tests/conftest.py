@@ -25,3 +25,18 @@ def vessel_fmu(fmi_version: int) -> Path:
 def ball_fmu(fmi_version: int) -> Path:
     """The bouncing ball FMU (model exchange only): state, time and event-iteration events."""
     return ensure_fmu("bouncing_ball", fmi_version)
+
+
+PAPER_SCENARIO = Path(__file__).resolve().parent.parent / "configs" / "paper.yaml"
+
+
+@pytest.fixture(scope="session")
+def paper_run(tmp_path_factory: pytest.TempPathFactory):
+    """The paper's full scenario (600 s) run once in-process: the reference of several tests."""
+    from cosim.config import load_scenario
+    from cosim.log.reader import load_run
+    from cosim.run import run_scenario
+
+    log_path = tmp_path_factory.mktemp("paper") / "paper.mcap"
+    run_scenario(load_scenario(PAPER_SCENARIO), run_id="paper-reference", log_path=log_path, figures=False)
+    return load_run(log_path)

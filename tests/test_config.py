@@ -435,6 +435,14 @@ def test_mapping_with_extends_and_overrides_for_batches() -> None:
         scenario_from_mapping({"name": "x", "vessels": [{"id": "v1", "path": {"type": "line"}}],
                                "sed": 1}, "batch.yaml[2]")
     assert str(caught.value) == "batch.yaml[2]: sed: unknown key (did you mean 'seed'?)"
+    with pytest.raises(ConfigError) as caught:
+        scenario_from_mapping({"extends": "paper_like.yaml", "name": "s", "seed": -2},
+                              "batch.yaml[3]", base_dir="base")
+    assert str(caught.value) == "batch.yaml[3]: seed: expected a number >= 0, got -2"
+    write("base/broken.yaml", THREE_VESSELS + "time: {step: 0}\n")
+    with pytest.raises(ConfigError) as caught:
+        scenario_from_mapping({"extends": "broken.yaml", "name": "s"}, "batch.yaml[4]", base_dir="base")
+    assert str(caught.value) == "base/broken.yaml: time.step: expected a number > 0, got 0"
 
 
 def test_topologies_over_vessel_order() -> None:

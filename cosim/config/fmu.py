@@ -24,6 +24,7 @@ from cosim.config.fields import (
     located,
     suggestion,
 )
+from cosim.config.messages import display_path
 from cosim.locations import FMU_SOURCES
 
 BUILTIN_PREFIX = "builtin:"
@@ -36,12 +37,6 @@ def builtin_models() -> list[str]:
     if not FMU_SOURCES.is_dir():
         return []
     return sorted(entry.name for entry in FMU_SOURCES.iterdir() if (entry / "model.json").is_file())
-
-
-def display_path(path: str) -> str:
-    """A path as short as it can be said: relative to the working directory when inside it."""
-    relative = os.path.relpath(path)
-    return path if relative.startswith("..") else relative
 
 
 class PortBinding(StrictModel):

@@ -21,7 +21,7 @@ from pydantic import ValidationError
 from cosim.config.fields import KeyPath
 from cosim.config.fmu import BUILTIN_PREFIX
 from cosim.config.merge import deep_merge
-from cosim.config.messages import first_problem, key_path_text, show
+from cosim.config.messages import display_path, first_problem, key_path_text, show
 from cosim.config.scenario import Scenario
 from cosim.config.yaml_io import parse_yaml, read_yaml_file
 from cosim.errors import ConfigError
@@ -88,12 +88,19 @@ def _file_layers(path: Path, label: str, chain: tuple[tuple[Path, str], ...]) ->
         raise ConfigError(f"{label}: empty file, expected a mapping of scenario keys")
     if not isinstance(data, dict):
         raise ConfigError(f"{label}: expected a mapping of scenario keys, got {show(data)}")
-    return _layers(data, label, path.parent, chain + ((path.resolve(), label),))
+    return _layers(data, label, path.parent, chain + ((path.resolve(), label),), label_is_path=True)
 
 
 def _layers(
-    data: dict, label: str, directory: Path, chain: tuple[tuple[Path, str], ...]
+    data: dict,
+    label: str,
+    directory: Path,
+    chain: tuple[tuple[Path, str], ...],
+    label_is_path: bool = False,
 ) -> list[_Layer]:
+    """The layers of `data` (labelled `label`) and of its bases, base first. A base is named
+    in messages relative to the naming file when `label` is that file's path as the user gave
+    it, else relative to the working directory."""
     parent = data.pop("extends", None)
     _absolutize_fmu_paths(data, directory)
     own = _Layer(label, data)
@@ -104,10 +111,10 @@ def _layers(
             f"{label}: extends: expected a YAML file name relative to this file, got {show(parent)}"
         )
     base = directory / os.path.expanduser(parent)
-    if label.startswith("<") or os.path.isabs(parent):
-        base_label = os.path.normpath(str(base))
-    else:
+    if label_is_path and not os.path.isabs(parent):
         base_label = os.path.normpath(os.path.join(os.path.dirname(label), parent))
+    else:
+        base_label = display_path(os.path.normpath(base.absolute()))
     resolved = [path for path, _ in chain]
     if base.resolve() in resolved:
         start = resolved.index(base.resolve())

@@ -8,6 +8,7 @@ input; here it becomes a key path such as ``vessels[1].path`` and a sentence suc
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 from pydantic import ValidationError
@@ -32,6 +33,12 @@ _EXPECTED = {
 }
 _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
 _BOUND_KEYS = {"greater_than": "gt", "greater_than_equal": "ge", "less_than": "lt", "less_than_equal": "le"}
+
+
+def display_path(path: str) -> str:
+    """A path as short as it can be said: relative to the working directory when inside it."""
+    relative = os.path.relpath(path)
+    return path if relative.startswith("..") else relative
 
 
 def key_path_text(loc: KeyPath) -> str:

@@ -32,6 +32,7 @@ class Rk4Stepper:
         self.z = list(access.z)  # event indicators there: the domains a crossing is judged from
         self._substep = plain_substep(access)
         self._enter, self._terminate = access.enter_flag, access.terminate_flag
+        self._one_plain_substep = not access.nz and self.substeps == 1
 
     # -- state capture (the FMU state holds the rest) ------------------------------------
 
@@ -49,14 +50,14 @@ class Rk4Stepper:
 
     def advance(self, t0: float, t1: float) -> None:
         """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
-        if self.access.nz or self.next_time_event is not None:
-            self._advance_with_events(t0, t1, 0, t0)
-        elif self.substeps == 1:
+        if self.next_time_event is None and self._one_plain_substep:
             self.x = self._substep(self.x, t0, t1)
             if self._enter.value or self._terminate.value:
                 self._step_event(t1)
-        else:
+        elif self.next_time_event is None and not self.access.nz:
             self._advance_plain(t0, t1)
+        else:
+            self._advance_with_events(t0, t1, 0, t0)
 
     def _grid(self, t0: float, t1: float, i: int) -> float:
         """End of sub-step ``i``: equal sub-steps, the last one ending exactly at ``t1``."""

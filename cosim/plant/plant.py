@@ -133,7 +133,8 @@ class Plant:
         next call: copy it to keep it.
         """
         now = self._time
-        if not -self._time_tolerance <= t - now <= self._time_tolerance or not h > 0.0:
+        tolerance = self._time_tolerance
+        if not -tolerance <= t - now <= tolerance or not h > 0.0:
             self._bad_step(t, h)
         if len(inputs) != self._input_count:
             self._bad_inputs(inputs)
@@ -155,7 +156,8 @@ class Plant:
             self._fail(failure)
             raise
         self._time = t1
-        self._time_tolerance = _TIME_TOLERANCE * max(1.0, abs(t1))
+        magnitude = t1 if t1 >= 0.0 else -t1
+        self._time_tolerance = _TIME_TOLERANCE * magnitude if magnitude > 1.0 else _TIME_TOLERANCE
         port = self._out
         if port.identity:
             return port.block.view

@@ -4,7 +4,9 @@ Per sub-step it makes the FMI calls RK4 needs and no others (k1 needs none but
 getDerivatives: the FMU is already at the sub-step's start): 4 getDerivatives, 2 setTime,
 4 setContinuousStates, and completedIntegratorStep unless the FMU declares it unneeded. The arithmetic is on Python floats, written
 out per state: for a handful of states a loop (comprehension or numpy call) costs more than
-the arithmetic itself. The source is generated for the FMU's number of states, once.
+the arithmetic itself. The source is generated for the FMU's number of states, once; it
+reads the derivatives by unpacking a memoryview and writes states with struct.pack_into,
+the cheapest conversions between a C buffer and Python floats measured here.
 
 The formulas (``a + hh*k`` per stage, ``a + h6*(k1 + 2*(k2 + k3) + k4)`` at the end) are the
 ones the event-handling path in me_rk4.py uses, so both paths give the same bits.
@@ -12,12 +14,13 @@ ones the event-handling path in me_rk4.py uses, so both paths give the same bits
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+import struct
 from functools import cache
 
 from cosim.plant.fmi_access import FmiAccess
 
-Substep = Callable[[list[float], float, float], list[float]]
+Substep = Callable[[Sequence[float], float, float], tuple[float, ...]]
 
 
 def _names(prefix: str, n: int) -> list[str]:
@@ -25,7 +28,7 @@ def _names(prefix: str, n: int) -> list[str]:
 
 
 def _call(expression: str, role: str) -> list[str]:
-    return [f"    s = {expression}", f"    if s:", f"        check(s, names[{role!r}])"]
+    return [f"    s = {expression}", "    if s:", f"        check(s, names[{role!r}])"]
 
 
 @cache
@@ -36,9 +39,10 @@ def _source(nx: int, completed_step: bool) -> str:
         return "[" + ", ".join(names) + "]"
 
     def stage(step: str, k: list[str]) -> str:
-        return "    xb[:] = [" + ", ".join(f"{ai} + {step} * {ki}" for ai, ki in zip(a, k)) + "]"
+        return "    pack(xb, 0, " + ", ".join(f"{ai} + {step} * {ki}" for ai, ki in zip(a, k)) + ")"
 
-    final = ", ".join(f"{ai} + h6 * ({pi} + 2.0 * ({qi} + {ri}) + {wi})" for ai, pi, qi, ri, wi in zip(a, p, q, r, w))
+    b = _names("b", nx)
+    final = [f"    {bi} = {ai} + h6 * ({pi} + 2.0 * ({qi} + {ri}) + {wi})" for bi, ai, pi, qi, ri, wi in zip(b, a, p, q, r, w)]
     lines = [
         "def substep(x0, ta, tb):",
         "    h = tb - ta",
@@ -63,17 +67,17 @@ def _source(nx: int, completed_step: bool) -> str:
         *_call("get_d(c, db, nx)", "get_derivatives"),
         f"    {target(w)} = derivatives",
         "    h6 = h / 6.0",
-        f"    x1 = [{final}]",
-        "    xb[:] = x1",
+        *final,
+        "    pack(xb, 0, " + ", ".join(b) + ")",
         *_call("set_x(c, xb, nx)", "set_states"),
         *(_call("completed(c, *completed_args)", "completed_step") if completed_step else []),
-        "    return x1",
+        "    return (" + "".join(f"{bi}, " for bi in b) + ")",
     ]
     return "\n".join(lines) + "\n"
 
 
 def plain_substep(access: FmiAccess) -> Substep:
-    """``substep(x0, ta, tb) -> x1``: one RK4 step of the FMU from (ta, x0), which it must be
+    """``substep(x0, ta, tb) -> x1`` (a tuple): one RK4 step of the FMU from (ta, x0), which it must be
     at, to tb, leaving it there. Afterwards ``access.enter_flag`` / ``access.terminate_flag``
     hold what completedIntegratorStep said."""
     raw = access.raw
@@ -87,8 +91,9 @@ def plain_substep(access: FmiAccess) -> Substep:
         "tm": access.time,
         "xb": access.x,
         "db": access.dx,
-        # unpacking a memoryview of the buffer is the cheapest way to Python floats
+        # the cheapest ways found from a C buffer to Python floats and back
         "derivatives": memoryview(access.dx).cast("B").cast("d"),
+        "pack": struct.Struct(f"@{access.nx}d").pack_into,
         "nx": access.nx_c,
         "check": access.check,
         "names": raw.names,
