@@ -573,3 +573,16 @@ def test_check_reports_the_error_and_exits_2(capsys: pytest.CaptureFixture[str])
         "cosim: error: x.yaml: --set vessels.1.pth=1: vessels[1].pth: unknown key "
         "(did you mean 'path'?)\n"
     )
+
+
+def test_current_in_polar_form_defines_u_c_and_v_c_over_any_base() -> None:
+    paper = CONFIGS / "paper.yaml"
+    scenario = load_scenario(paper, ["current.speed=2.0", "current.direction_deg=-60"])
+    assert scenario.current.u_c == pytest.approx(1.0, abs=1e-15)
+    assert scenario.current.v_c == pytest.approx(-math.sqrt(3.0), abs=1e-15)
+    assert scenario.resolved_vessels()[0].fmu.parameters["v_c"] == scenario.current.v_c
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(paper, ["current.speed=2.0"])
+    assert str(caught.value).endswith(
+        "current.direction_deg: expected both speed and direction_deg for a current in polar form"
+    )

@@ -98,7 +98,7 @@ def test_model_exchange_rk4_matches_eq5_rk4(vessel_fmu, substeps):
 def test_model_exchange_cvode_matches_dop853(vessel_fmu):
     h, steps = 0.5, 200  # 100 s
     with open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface="me",
-                    solver=SolverSpec(method="cvode", rtol=1e-10)) as plant:
+                    solver=SolverSpec(method="cvode", rtol=1e-11)) as plant:
         got = run_plant(plant, h, steps)
     vessel = Vessel()
     rows = [np.zeros(6)]

@@ -8,6 +8,7 @@ resolved to plain numbers.
 
 from __future__ import annotations
 
+import math
 import string
 from collections.abc import Mapping
 from pathlib import Path
@@ -20,6 +21,7 @@ from cosim.config.controllers import ControllerField, default_controller
 from cosim.config.fields import (
     Flag,
     NonNegativeInt,
+    NonNegativeNumber,
     Number,
     PositiveInt,
     PositiveNumber,
@@ -68,10 +70,28 @@ class TimeSpec(StrictModel):
 
 
 class CurrentSpec(StrictModel):
-    """The true constant ocean current (inertial, m/s): the plant's, unknown to controllers."""
+    """The true constant ocean current (inertial, m/s): the plant's, unknown to controllers.
+
+    Given in polar form (`speed`, `direction_deg`, counter-clockwise from the x axis), the polar
+    form defines the current and (u_c, v_c) follow from it: so a sweep over speed and direction
+    works on any base scenario, whichever form the base states.
+    """
 
     u_c: Number = 0.0
     v_c: Number = 0.0
+    speed: NonNegativeNumber | None = None
+    direction_deg: Number | None = None
+
+    @model_validator(mode="after")
+    def _polar_form_defines_the_current(self) -> CurrentSpec:
+        if (self.speed is None) != (self.direction_deg is None):
+            missing = "direction_deg" if self.direction_deg is None else "speed"
+            raise located("expected both speed and direction_deg for a current in polar form", (missing,))
+        if self.speed is not None:
+            angle = math.radians(self.direction_deg)
+            object.__setattr__(self, "u_c", self.speed * math.cos(angle))
+            object.__setattr__(self, "v_c", self.speed * math.sin(angle))
+        return self
 
 
 class InitialState(StrictModel):
