@@ -92,14 +92,15 @@ def _end(processes: Sequence[subprocess.Popen], grace: float) -> None:
             process.wait()
 
 
-def _agent_failures(vessel_ids: Sequence[str], processes: Sequence[subprocess.Popen], logs: Sequence[Path]) -> str:
-    """The last line each failed agent wrote: what a user needs to see of a child's failure."""
-    lines = []
-    for vessel_id, process, log in zip(vessel_ids, processes, logs):
-        if process.returncode not in (0, None):
-            text = log.read_text(errors="replace").strip().splitlines()
-            lines.append(f"agent {vessel_id} exited with {process.returncode}: {text[-1] if text else 'no output'}")
-    return "; ".join(lines)
+def _own_exit(vessel_id: str, process: subprocess.Popen, log: Path) -> str | None:
+    """What a failed agent last said, if it ended by itself: a child's error the user must see.
+
+    Nothing for one that is still running, succeeded, or was killed by a signal (it said nothing).
+    """
+    if process.poll() is None or process.returncode <= 0:
+        return None
+    text = log.read_text(errors="replace").strip().splitlines()
+    return f"agent {vessel_id} exited with {process.returncode}: {text[-1] if text else 'no output'}"
 
 
 def drive_local_zenoh(scenario: Scenario, run_id: str, recorder: StepRecorder) -> None:
@@ -127,13 +128,19 @@ def drive_local_zenoh(scenario: Scenario, run_id: str, recorder: StepRecorder) -
             try:
                 drive_zenoh(scenario, run_id, recorder, settings)
             except RunFault as fault:
+                # The culprits' own last words explain the fault (a crash at start-up, say); a
+                # stopped (SIGSTOP) culprit would never leave by itself, so it is ended at once.
+                culprits = [i for i, v in enumerate(vessel_ids) if v in getattr(fault, "culprits", ())]
+                said = [_own_exit(vessel_ids[i], processes[i], logs[i]) for i in culprits]
+                for i in culprits:
+                    processes[i].kill()
                 _end(processes, AGENT_EXIT_GRACE)
-                detail = _agent_failures(vessel_ids, processes, logs)
+                detail = "; ".join(line for line in said if line)
                 raise RunFault(f"{fault} ({detail})" if detail else str(fault)) from None
             _end(processes, AGENT_EXIT_GRACE)
-            detail = _agent_failures(vessel_ids, processes, logs)
-            if detail:
-                raise RunFault(detail)
+            failed = [_own_exit(v, p, log) for v, p, log in zip(vessel_ids, processes, logs)]
+            if any(failed):
+                raise RunFault("; ".join(line for line in failed if line))
         finally:
             for process in processes:
                 if process.poll() is None:

@@ -9,6 +9,7 @@ t1 = sqrt(2 h0 / g), then at intervals 2 e^k v1 / g, with rebound speeds e^k v1;
 from __future__ import annotations
 
 import math
+import zipfile
 
 import numpy as np
 import pytest
@@ -59,11 +60,12 @@ def bounces_seen(plant, h: float, t_end: float, g: float = G) -> tuple[list[floa
     return times, speeds, np.array(rows)
 
 
-SOLVERS = [SolverSpec(method="rk4"), SolverSpec(method="cvode", rtol=1e-12)]
+SOLVERS = [SolverSpec(method="rk4"), SolverSpec(method="rk4", substeps=3), SolverSpec(method="cvode", rtol=1e-12)]
+SOLVER_IDS = ["rk4", "rk4x3", "cvode"]
 TOLERANCE = {"rk4": 2e-10, "cvode": 1e-7}
 
 
-@pytest.mark.parametrize("solver", SOLVERS, ids=["rk4", "cvode"])
+@pytest.mark.parametrize("solver", SOLVERS, ids=SOLVER_IDS)
 def test_impacts_at_the_exact_times_and_speeds(ball_fmu, solver):
     with open_plant(ball_fmu, inputs=(), outputs=("h", "v"), solver=solver) as plant:
         times, speeds, rows = bounces_seen(plant, 0.01, 2.0)
@@ -77,7 +79,7 @@ def test_impacts_at_the_exact_times_and_speeds(ball_fmu, solver):
     np.testing.assert_allclose(rows[:, 1:], exact, rtol=0, atol=tol)
 
 
-@pytest.mark.parametrize("solver", SOLVERS, ids=["rk4", "cvode"])
+@pytest.mark.parametrize("solver", SOLVERS, ids=SOLVER_IDS)
 def test_macro_step_size_does_not_change_the_impacts(ball_fmu, solver):
     seen = []
     for h in (0.01, 0.05, 0.125):
@@ -92,7 +94,7 @@ def test_macro_step_size_does_not_change_the_impacts(ball_fmu, solver):
     np.testing.assert_allclose(seen[2], seen[0], rtol=0, atol=TOLERANCE[solver.method])
 
 
-@pytest.mark.parametrize("solver", SOLVERS, ids=["rk4", "cvode"])
+@pytest.mark.parametrize("solver", SOLVERS, ids=SOLVER_IDS)
 @pytest.mark.parametrize("h", [0.1, 0.07])
 def test_the_catch_lands_exactly_even_mid_step(ball_fmu, solver, h):
     t_catch = 1.234  # not on either step grid: the sub-step is cut there
@@ -116,3 +118,32 @@ def test_start_values_change_the_drop(ball_fmu):
                     parameters={"g": 3.0}) as plant:
         times, _, _ = bounces_seen(plant, 0.05, 1.5, g=3.0)
     assert times[0] == pytest.approx(math.sqrt(2 * h0 / 3.0), abs=1e-9)
+
+
+def needing_completed_step(fmu, fmi_version: int, target):
+    """A copy of ``fmu`` whose description says it needs completedIntegratorStep."""
+    declared = {2: ('completedIntegratorStepNotNeeded="true"', 'completedIntegratorStepNotNeeded="false"'),
+                3: ('needsCompletedIntegratorStep="false"', 'needsCompletedIntegratorStep="true"')}[fmi_version]
+    with zipfile.ZipFile(fmu) as old, zipfile.ZipFile(target, "w") as new:
+        for name in old.namelist():
+            content = old.read(name)
+            if name == "modelDescription.xml":
+                assert declared[0].encode() in content
+                content = content.replace(declared[0].encode(), declared[1].encode())
+            new.writestr(name, content)
+    return target
+
+
+def test_completed_integrator_step_is_called_when_the_fmu_needs_it(ball_fmu, vessel_fmu, fmi_version, tmp_path):
+    """Both FMUs declare the call unneeded; declaring it needed must not change a bit, on the
+    event path (ball) nor on the plain path (vessel)."""
+    runs = []
+    for path in (ball_fmu, needing_completed_step(ball_fmu, fmi_version, tmp_path / "ball.fmu")):
+        with open_plant(path, inputs=(), outputs=("h", "v"), parameters={"t_catch": 1.234}) as plant:
+            runs.append(bounces_seen(plant, 0.1, 2.0)[2])
+    assert runs[0].tobytes() == runs[1].tobytes()
+    runs = []
+    for path in (vessel_fmu, needing_completed_step(vessel_fmu, fmi_version, tmp_path / "vessel.fmu")):
+        with open_plant(path, inputs=("tau_u", "tau_r"), outputs=("x", "y", "psi")) as plant:
+            runs.append(np.array([plant.step(k * 0.1, 0.1, (300.0, 20.0)).copy() for k in range(100)]))
+    assert runs[0].tobytes() == runs[1].tobytes()

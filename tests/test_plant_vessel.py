@@ -190,3 +190,26 @@ def test_restoring_a_state_reproduces_the_steps_bitwise(vessel_fmu, interface, m
         other.deserialize_state(blob)
         fourth = go_on(other, 50, 50)
     assert first.tobytes() == second.tobytes() == third.tobytes() == fourth.tobytes()
+
+
+def test_plants_of_one_fmu_in_one_process_are_independent(vessel_fmu):
+    """A fleet opens the same FMU several times in one process (each gets its own copy of the
+    binary); interleaved stepping must give each the bits it gets alone."""
+    gains = (0.5, 1.0, 2.0)
+
+    def alone(gain: float) -> np.ndarray:
+        with open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS) as plant:
+            return np.array([plant.step(k * H, H, gain * tau_at(k * H)).copy() for k in range(100)])
+
+    plants = [open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, instance_name=f"v{i}")
+              for i in range(len(gains))]
+    try:
+        together = [[], [], []]
+        for k in range(100):
+            for plant, gain, rows in zip(plants, gains, together):
+                rows.append(plant.step(k * H, H, gain * tau_at(k * H)).copy())
+    finally:
+        for plant in plants:
+            plant.close()
+    for gain, rows in zip(gains, together):
+        assert np.array(rows).tobytes() == alone(gain).tobytes()

@@ -142,15 +142,17 @@ def _check_archive(path: Path) -> tuple[int, etree._Element]:
         raise FmuError(f"{path}: no such file")
     if not zipfile.is_zipfile(path):
         raise FmuError(f"{path}: not an FMU (not a zip archive)")
-    with zipfile.ZipFile(path) as archive:
-        try:
+    try:
+        with zipfile.ZipFile(path) as archive:
             xml = archive.read("modelDescription.xml")
-        except KeyError:
-            raise FmuError(f"{path}: not an FMU (no modelDescription.xml in the archive)") from None
+    except KeyError:
+        raise FmuError(f"{path}: not an FMU (no modelDescription.xml in the archive)") from None
+    except zipfile.BadZipFile as error:
+        raise FmuError(f"{path}: not an FMU (a damaged zip archive: {error})") from None
     try:
         root = etree.fromstring(xml)
     except etree.XMLSyntaxError as error:
-        raise FmuError(f"{path}: modelDescription.xml is not valid XML: {error}") from None
+        raise FmuError(f"{path}: modelDescription.xml is not valid XML: {error.msg}") from None
     version = root.get("fmiVersion")
     if version == "2.0":
         return 2, root
@@ -176,6 +178,8 @@ def _read_model(path: Path) -> ModelDescription:
     except ValidationError as error:
         first = str(error.problems[0]).splitlines()[0] if error.problems else str(error)
         raise FmuError(f"{path}: modelDescription.xml breaks the FMI schema: {first}") from None
+    except Exception as error:  # fmpy's reader fails in its own ways on what the schema allows
+        raise FmuError(f"{path}: cannot read modelDescription.xml: {error}") from None
 
 
 def _choose_kind(path: Path, model: ModelDescription, interface: Interface) -> Kind:
@@ -199,6 +203,6 @@ def _check_binary(path: Path, fmi_major: int, model_identifier: str) -> None:
         names = archive.namelist()
     if expected in names:
         return
-    found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1]})
-    has = ", ".join(found) if found else "no binaries"
+    platforms = sorted({parts[1] for parts in (n.split("/") for n in names) if len(parts) > 2 and parts[0] == "binaries"})
+    has = ", ".join(platforms) if platforms else "no binaries"
     raise FmuError(f"{path}: no binary for this platform (expected {expected}; the FMU has {has})")

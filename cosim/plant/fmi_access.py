@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import weakref
 from abc import ABC, abstractmethod
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass
@@ -41,7 +42,6 @@ class RealBlock:
 
     def __init__(self, value_references: Sequence[int]) -> None:
         n = len(value_references)
-        self.count = n
         self.vrs = (c_uint * n)(*value_references)
         self.values = (c_double * n)()
         self.n = c_size_t(n)
@@ -69,8 +69,7 @@ class EventUpdate:
 
     needs_more: bool
     terminate: bool
-    states_changed: bool
-    next_time: float | None
+    next_time: float | None  # states are re-read after every event, changed or not
 
 
 class FmiAccess(ABC):
@@ -92,6 +91,8 @@ class FmiAccess(ABC):
         self.c = c_void_p()  # the instance, as a ctypes value so raw calls pass it unconverted
         self._instantiated = False
         self._unzipped = Path(tempfile.mkdtemp(prefix="cosim-fmu-"))
+        # the unpacked files go with close(), or at the latest when this object is collected
+        self._remove_files = weakref.finalize(self, shutil.rmtree, self._unzipped, ignore_errors=True)
         try:
             fmpy.extract(description.path, unzipdir=self._unzipped)
             cls = self._classes[self.kind]
@@ -102,7 +103,7 @@ class FmiAccess(ABC):
                 instanceName=instance_name,
             )
         except Exception as error:
-            shutil.rmtree(self._unzipped, ignore_errors=True)
+            self._remove_files()
             raise FmuError(f"{self.path}: cannot load its binary: {error}") from None
         dll = self.fmu.dll
         self.set_real_raw: RawFunction = dll[self._set_real_name]
@@ -122,6 +123,8 @@ class FmiAccess(ABC):
     # -- status handling -------------------------------------------------------------
 
     def error(self, function: str, status: int) -> FmuError:
+        """The error for ``function`` returning ``status``, with the FMU's last log message;
+        marks the instance as failed (FMI then allows nothing but freeing it)."""
         self.failed = True
         message = self.log.last_message() or "(the FMU logged no message)"
         return FmuError(
@@ -185,7 +188,7 @@ class FmiAccess(ABC):
             if value not in (0, 1):
                 raise FmuError(f"{self.path}: variable {variable.name!r} is Boolean; got {value!r}")
             return bool(value)
-        if float(value) != int(value):
+        if not float(value).is_integer():
             raise FmuError(f"{self.path}: variable {variable.name!r} is {variable.type}; got {value!r}")
         return int(value)
 
@@ -271,12 +274,14 @@ class FmiAccess(ABC):
         try:
             if self._instantiated:
                 self._instantiated = False
-                if not self.failed:
-                    self._call(self.fmu.terminate)
-                self.fmu.freeInstance()
+                try:
+                    if not self.failed:
+                        self._call(self.fmu.terminate)
+                finally:
+                    self.fmu.freeInstance()
         finally:
             self._release_callbacks()
-            shutil.rmtree(self._unzipped, ignore_errors=True)
+            self._remove_files()
 
     def _release_callbacks(self) -> None:
         """Forget the logger hooks of this instance."""
@@ -344,8 +349,8 @@ class Fmi2Access(FmiAccess):
 
 
     def update_discrete_states(self) -> EventUpdate:
-        needed, terminate, _, changed, defined, next_time = self._call(self.fmu.newDiscreteStates)
-        return EventUpdate(needed, terminate, changed, next_time if defined else None)
+        needed, terminate, _, _, defined, next_time = self._call(self.fmu.newDiscreteStates)
+        return EventUpdate(needed, terminate, next_time if defined else None)
 
     def do_step(self, t: float, h: float) -> None:
         self.time.value = t
@@ -430,8 +435,8 @@ class Fmi3Access(FmiAccess):
 
 
     def update_discrete_states(self) -> EventUpdate:
-        needed, terminate, _, changed, defined, next_time = self._call(self.fmu.updateDiscreteStates)
-        return EventUpdate(needed, terminate, changed, next_time if defined else None)
+        needed, terminate, _, _, defined, next_time = self._call(self.fmu.updateDiscreteStates)
+        return EventUpdate(needed, terminate, next_time if defined else None)
 
     def do_step(self, t: float, h: float) -> None:
         self.time.value = t

@@ -30,11 +30,10 @@ _MAX_INTERNAL_STEPS = 100_000
 
 
 class _HeldInputs:
-    """fmpy's solver asks its input object to apply the inputs at time t before evaluating the
-    event indicators; a plant holds its inputs over the macro step, and they are already set."""
+    """The input object fmpy's solver wants."""
 
     def apply(self, t: float) -> None:
-        del t
+        """Nothing to do: the plant holds its inputs over the macro step and has set them."""
 
 
 class CvodeStepper:
@@ -44,10 +43,8 @@ class CvodeStepper:
         self.access = access
         self.next_time_event = next_time_event
         self._failure: FmuError | None = None
-        raw = access.raw
         self._c = access.c
-        self._raw = raw
-        self._t = c_double(start_time)
+        self._raw = access.raw
         self._solver = CVodeSolver(
             nx=access.nx, nz=access.nz,
             get_x=self._get_x, set_x=self._set_x, get_dx=self._get_dx, get_z=self._get_z,
@@ -73,11 +70,8 @@ class CvodeStepper:
     def _get_z(self, z, n: int) -> None:
         self._note(self._raw.get_event_indicators(self._c, z, self.access.nz_c), "get_event_indicators")
 
-    def _get_nominals(self, nominals, n: int) -> None:
-        try:
-            self.access.nominals(nominals, n)
-        except FmuError as failure:
-            self._failure = self._failure or failure
+    def _get_nominals(self, nominals, n: int) -> None:  # called from Python (init, reset): may raise
+        self.access.nominals(nominals, n)
 
     def _set_time(self, t: float) -> None:
         self.access.time.value = t

@@ -50,11 +50,13 @@ class Rk4Stepper:
 
     def advance(self, t0: float, t1: float) -> None:
         """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
-        if self.next_time_event is None and self._one_plain_substep:
+        due = self.next_time_event
+        no_time_event = due is None or due > t1
+        if no_time_event and self._one_plain_substep:
             self.x = self._substep(self.x, t0, t1)
             if self._enter.value or self._terminate.value:
                 self._step_event(t1)
-        elif self.next_time_event is None and not self.access.nz:
+        elif no_time_event and not self.access.nz:
             self._advance_plain(t0, t1)
         else:
             self._advance_with_events(t0, t1, 0, t0)
@@ -65,12 +67,11 @@ class Rk4Stepper:
         return t1 if i == n - 1 else t0 + (i + 1) * ((t1 - t0) / n)
 
     def _advance_plain(self, t0: float, t1: float) -> None:
-        substep = self._substep
-        enter, terminate = self.access.enter_flag, self.access.terminate_flag
+        substep, enter, terminate = self._substep, self._enter, self._terminate
         x0 = self.x
         ta = t0
         for i in range(self.substeps):
-            tb = t1 if i == self.substeps - 1 else self._grid(t0, t1, i)
+            tb = self._grid(t0, t1, i)
             x0 = substep(x0, ta, tb)
             ta = tb
             if enter.value or terminate.value:
@@ -82,11 +83,9 @@ class Rk4Stepper:
 
     def _step_event(self, t: float) -> None:
         """completedIntegratorStep asked for event mode (or to terminate) at ``t``."""
-        if self.access.terminate_flag.value:
+        if self._terminate.value:
             self._terminated(t)
-        self.next_time_event = handle_event(self.access)
-        self.x = list(self.access.x)
-        self.z = list(self.access.z)
+        self._event_at()
 
     def _terminated(self, t: float) -> None:
         access = self.access
@@ -130,9 +129,8 @@ class Rk4Stepper:
                 tb, time_event = grid_end, False
                 due = self.next_time_event
                 if due is not None and due <= grid_end:
-                    if due <= ta:  # due now (announced for the current instant)
-                        access.set_time(ta)
-                        self._event_at(ta)
+                    if due <= ta:  # announced for the current instant: handle it here
+                        self._event_at()
                         x0 = self.x
                         events += 1
                         self._count(events, ta)
@@ -150,7 +148,7 @@ class Rk4Stepper:
                 if terminate:
                     self._terminated(tb)
                 if state_event or time_event or enter:
-                    self._event_at(tb)
+                    self._event_at()
                     x1 = self.x
                     events += 1
                     self._count(events, tb)
@@ -181,7 +179,8 @@ class Rk4Stepper:
             access.read_event_indicators()
         return reached[length], list(access.z), t_event, time_event and length == full
 
-    def _event_at(self, t: float) -> None:
+    def _event_at(self) -> None:
+        """Event mode where the FMU is now, the event iteration, and back to continuous time."""
         self.next_time_event = handle_event(self.access)
         self.x = list(self.access.x)
         self.z = list(self.access.z)

@@ -87,8 +87,10 @@ class Plant:
         self._in = inputs
         self._out = outputs
         self._time = float(start_time)
-        self._time_tolerance = _TIME_TOLERANCE * max(1.0, abs(self._time))
         self._input_count = len(self.input_names)
+        # what every step touches, one attribute away
+        self._in_identity, self._in_values = inputs.identity, inputs.block.values
+        self._out_identity, self._out_view = outputs.identity, outputs.block.view
         self._advance = stepper.advance
         self._states: dict[int, PlantState] = {}
         self._closed = False
@@ -133,37 +135,30 @@ class Plant:
         next call: copy it to keep it.
         """
         now = self._time
-        tolerance = self._time_tolerance
-        if not -tolerance <= t - now <= tolerance or not h > 0.0:
+        if t != now and not abs(t - now) <= _TIME_TOLERANCE * max(1.0, abs(now)) or not h > 0.0:
             self._bad_step(t, h)
         if len(inputs) != self._input_count:
             self._bad_inputs(inputs)
         if self._unusable:
             self._usable()
-        port = self._in
-        if port.identity:
-            port.block.values[:] = inputs
+        if self._in_identity:
+            self._in_values[:] = inputs
         else:
-            np.multiply(inputs, port.scale, out=port.block.view)
-            port.block.view += port.offset
+            np.multiply(inputs, self._in.scale, out=self._in.block.view)
+            self._in.block.view += self._in.offset
         t1 = t + h
         access = self._access
         try:
-            access.write_reals(port.block)
+            access.write_reals(self._in.block)
             self._advance(now, t1)
             access.read_reals(self._out.block)
         except FmuError as failure:
             self._fail(failure)
             raise
         self._time = t1
-        magnitude = t1 if t1 >= 0.0 else -t1
-        self._time_tolerance = _TIME_TOLERANCE * magnitude if magnitude > 1.0 else _TIME_TOLERANCE
-        port = self._out
-        if port.identity:
-            return port.block.view
-        np.multiply(port.block.view, port.scale, out=port.canonical)
-        port.canonical += port.offset
-        return port.canonical
+        if self._out_identity:
+            return self._out_view
+        return self._canonical_outputs()
 
     def _bad_step(self, t: float, h: float) -> None:
         if not h > 0.0:
@@ -251,7 +246,6 @@ class Plant:
 
     def _restore(self, time: float, integrator: float | None) -> None:
         self._time = time
-        self._time_tolerance = _TIME_TOLERANCE * max(1.0, abs(time))
         self._access.time.value = time
         self._stepper.restore(integrator)
 

@@ -1,0 +1,127 @@
+"""Run a batch: skip the cases already done, run the rest where asked, keep the table current."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from contextlib import closing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from cosim.batch.cases import Case
+from cosim.batch.executors import run_on_dask, run_on_pool
+from cosim.batch.loading import Batch
+from cosim.batch.results import case_log, read_record, results_table, write_record, write_table
+from cosim.batch.worker import OK, CaseOutcome, CaseTask
+from cosim.errors import ConfigError
+
+
+@dataclass
+class BatchResult:
+    output: Path
+    table: pd.DataFrame  # every case of the batch that has a record, in case order
+    table_files: tuple[Path, Path]  # results.csv, results.parquet
+    ran: list[str] = field(default_factory=list)  # case ids run this time
+    skipped: list[str] = field(default_factory=list)  # case ids finished ok before
+    failed: list[str] = field(default_factory=list)  # case ids that failed this time
+    plots: list[Path] = field(default_factory=list)
+
+
+def select_cases(batch: Batch, spec: str) -> list[int]:
+    """Case indices from "0:4,7" (Python slices, end excluded, and single indices)."""
+    count = len(batch.cases)
+    chosen: list[int] = []
+    for part in spec.split(","):
+        try:
+            if ":" in part:
+                start, _, stop = part.partition(":")
+                chosen.extend(range(count)[slice(int(start) if start else None, int(stop) if stop else None)])
+            elif int(part) in range(count):
+                chosen.append(int(part))
+            else:
+                raise ValueError
+        except ValueError:
+            raise ConfigError(
+                f"--cases {spec}: expected case indices 0..{count - 1} or slices like 0:4, got {part!r}"
+            ) from None
+    return sorted(set(chosen))
+
+
+def default_workers(batch: Batch) -> int:
+    return batch.spec.workers or os.cpu_count() or 1
+
+
+def run_batch(
+    batch: Batch,
+    *,
+    output: str | Path | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    cases: Sequence[int] | None = None,
+    plots: bool = True,
+    console: Console | None = None,
+) -> BatchResult:
+    """Run the cases of `batch` (all, or the indices `cases`) that have no successful record
+    yet: on a spawned process pool of `workers` processes (default: the batch's `workers`,
+    else every core), or on the Dask cluster whose scheduler is at `scheduler`."""
+    console = console or Console(stderr=True)
+    output = Path(output) if output is not None else batch.default_output()
+    chosen = list(batch.cases) if cases is None else [batch.cases[i] for i in cases]
+    outcomes: dict[str, CaseOutcome] = {}
+    for case in batch.cases:
+        record = read_record(output, case.case_id)
+        if record is not None:
+            outcomes[case.case_id] = record
+    result = BatchResult(output, pd.DataFrame(), (output, output))
+    todo: list[Case] = []
+    for case in chosen:
+        if case.case_id in outcomes and outcomes[case.case_id].status == OK:
+            result.skipped.append(case.case_id)
+            console.print(f"[dim]case {case.index} ({case.case_id}) skipped: finished before[/]")
+        else:
+            todo.append(case)
+    if todo:
+        _run_cases(batch, todo, output, outcomes, result, console,
+                   scheduler=scheduler, workers=min(workers or default_workers(batch), len(todo)))
+    result.table = results_table(batch.cases, batch.axes, outcomes)
+    result.table_files = write_table(result.table, output)
+    if plots:
+        from cosim.batch.plots import plot_batch
+
+        result.plots = plot_batch(result.table, batch, output / "plots")
+    return result
+
+
+def _run_cases(
+    batch: Batch, todo: list[Case], output: Path, outcomes: dict[str, CaseOutcome],
+    result: BatchResult, console: Console, *, scheduler: str | None, workers: int,
+) -> None:
+    by_id = {case.case_id: case for case in todo}
+    tasks = [
+        CaseTask(case.case_id, str(case.scenario_file), case.overrides, str(case_log(output, case.case_id).absolute()))
+        for case in todo
+    ]
+    where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker process{'es' * (workers > 1)}"
+    console.print(f"batch {batch.name}: {len(todo)} case{'s' * (len(todo) > 1)} to run on {where}")
+    stream = run_on_dask(tasks, scheduler) if scheduler else run_on_pool(tasks, workers)
+    progress = Progress(
+        TextColumn(f"[bold]{batch.name}[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("cases"),
+        TextColumn("{task.fields[failures]} failed"), TimeElapsedColumn(), TimeRemainingColumn(),
+        console=console,
+    )
+    with progress, closing(stream):
+        bar = progress.add_task("cases", total=len(todo), failures=0)
+        for outcome in stream:
+            case = by_id[outcome.case_id]
+            write_record(output, case, outcome)
+            outcomes[case.case_id] = outcome
+            result.ran.append(case.case_id)
+            if outcome.status != OK:
+                result.failed.append(case.case_id)
+                progress.console.print(f"[red]case {case.index} ({case.case_id}) failed:[/] {outcome.error}")
+            write_table(results_table(batch.cases, batch.axes, outcomes), output)
+            progress.update(bar, advance=1, failures=len(result.failed))

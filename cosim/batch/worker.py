@@ -1,0 +1,64 @@
+"""One case, as a worker process runs it: plain data in, plain data out.
+
+A task names the scenario by file and overrides, so nothing unpicklable (FMU handles,
+sessions, validated models) crosses a process or machine boundary, and every worker
+builds the scenario exactly as `cosim run FILE --set ...` would.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cosim.errors import CosimError
+
+OK = "ok"
+FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class CaseTask:
+    case_id: str
+    scenario_file: str  # absolute
+    overrides: tuple[str, ...]
+    log_path: str  # absolute; the case's MCAP log
+
+
+@dataclass(frozen=True)
+class CaseOutcome:
+    case_id: str
+    status: str  # OK or FAILED
+    error: str  # "" when ok; a CosimError's message, or "<ExceptionType>: <message>"
+    vessels: int | None  # fleet size, once the scenario loaded
+    wall_time: float  # s, loading and running the case
+    metrics: dict[str, float] = field(default_factory=dict)
+    traceback: str = ""  # for an unexpected exception (a bug, not a user error)
+
+
+def failed(case_id: str, error: str, wall_time: float = math.nan) -> CaseOutcome:
+    return CaseOutcome(case_id, FAILED, error, None, wall_time)
+
+
+def run_case(task: CaseTask) -> CaseOutcome:
+    """Load and run one case; any exception becomes a failed outcome, never a raise."""
+    from cosim.config import load_scenario
+    from cosim.run import run_scenario
+
+    started = time.perf_counter()
+    vessels = None
+    try:
+        scenario = load_scenario(task.scenario_file, task.overrides)
+        vessels = len(scenario.vessels)
+        Path(task.log_path).parent.mkdir(parents=True, exist_ok=True)
+        result = run_scenario(scenario, run_id=task.case_id, log_path=Path(task.log_path), figures=False)
+    except CosimError as error:
+        return CaseOutcome(task.case_id, FAILED, str(error), vessels, time.perf_counter() - started)
+    except Exception as error:  # noqa: BLE001 - a batch records every failure and goes on
+        return CaseOutcome(
+            task.case_id, FAILED, f"{type(error).__name__}: {error}", vessels,
+            time.perf_counter() - started, traceback=traceback.format_exc(),
+        )
+    return CaseOutcome(task.case_id, OK, "", vessels, time.perf_counter() - started, dict(result.metrics))

@@ -1,0 +1,234 @@
+"""Runs over Zenoh with real processes: the same result as in-process, faults that end cleanly.
+
+Every process is started by the test and ended by it (or by the run it started); every wait
+is bounded. Zenoh traffic stays on loopback or inside network namespaces the test creates.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import PAPER_SCENARIO
+from cosim.distributed import free_loopback_ports, tcp_endpoint
+from cosim.log.reader import RunLog, load_run
+from netns import netns_lab, netns_probe
+
+VESSELS = ("v1", "v2", "v3")
+
+
+def cosim(*args: str) -> list[str]:
+    return [sys.executable, "-m", "cosim", *args]
+
+
+def assert_same_steps(run: RunLog, reference: RunLog, steps: int | None = None) -> None:
+    """Every logged field of every step (the first `steps`, or all) bit for bit."""
+    k = len(reference.t) if steps is None else steps
+    assert len(run.t) >= k
+    assert np.array_equal(run.ticks[:k], reference.ticks[:k])
+    assert np.array_equal(run.t[:k], reference.t[:k])
+    for vessel_id, fields in reference.vessels.items():
+        assert fields.keys() == run.vessels[vessel_id].keys()
+        for name, values in fields.items():
+            assert np.array_equal(run.vessels[vessel_id][name][:k], values[:k]), (vessel_id, name)
+    for name, values in reference.fleet.items():
+        assert np.array_equal(run.fleet[name][:k], values[:k]), name
+    assert run.edges.keys() == reference.edges.keys()
+    for edge, fields in reference.edges.items():
+        for name, values in fields.items():
+            assert np.array_equal(run.edges[edge][name][:k], values[:k]), (edge, name)
+
+
+def wait_for_steps(log_path: Path, steps: int, timeout: float = 90.0) -> None:
+    """Until the (still open) log holds `steps` flushed steps; bounded by `timeout`."""
+    give_up = time.monotonic() + timeout
+    while time.monotonic() < give_up:
+        if log_path.exists():
+            try:
+                if len(load_run(log_path).t) >= steps:
+                    return
+            except Exception:
+                pass  # the file's first chunk is not written yet
+        time.sleep(0.2)
+    raise AssertionError(f"{log_path} did not reach {steps} steps within {timeout} s")
+
+
+def children(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def agent_pids(run_pid: int, give_up_after: float = 30.0) -> dict[str, int]:
+    """The agent process of each vessel among the children of a `cosim run --transport zenoh`."""
+    give_up = time.monotonic() + give_up_after
+    while time.monotonic() < give_up:
+        pids = {}
+        for pid in children(run_pid):
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"--vessel" in argv:
+                pids[argv[argv.index(b"--vessel") + 1].decode()] = pid
+        if len(pids) == len(VESSELS):
+            return pids
+        time.sleep(0.1)
+    raise AssertionError("the run did not start its agent processes")
+
+
+def is_running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def end(processes: list[subprocess.Popen]) -> None:
+    for process in processes:
+        if process.poll() is None:
+            process.kill()
+        process.communicate(timeout=30)
+
+
+def test_one_process_per_vessel_over_zenoh_equals_in_process(paper_run: RunLog, tmp_path: Path) -> None:
+    log = tmp_path / "zenoh.mcap"
+    run = subprocess.run(
+        cosim("run", str(PAPER_SCENARIO), "--transport", "zenoh", "--log", str(log), "--no-figures"),
+        capture_output=True, text=True, timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    zenoh_run = load_run(log)
+    assert zenoh_run.complete
+    assert_same_steps(zenoh_run, paper_run)
+
+
+@pytest.mark.netns
+@pytest.mark.skipif(netns_probe() is not None, reason=f"no network namespaces: {netns_probe()}")
+def test_agents_in_other_network_namespaces_give_the_same_result(paper_run: RunLog, tmp_path: Path) -> None:
+    """Orchestrator on one namespace host, the agents on two others, over a veth bridge."""
+    log = tmp_path / "netns.mcap"
+    with netns_lab(3) as lab:
+        clock_host, host_a, host_b = lab.hosts
+        clock_endpoint = clock_host.endpoint(7447)
+        orchestrator = lab.run(
+            clock_host,
+            cosim("orchestrate", str(PAPER_SCENARIO), "--run-id", "netns", "--listen", clock_endpoint,
+                  "--log", str(log), "--no-figures"),
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        for vessel, host, port in (("v1", host_a, 7450), ("v2", host_b, 7451), ("v3", host_a, 7452)):
+            lab.run(
+                host,
+                cosim("agent", str(PAPER_SCENARIO), "--vessel", vessel, "--run-id", "netns",
+                      "--listen", host.endpoint(port), "--connect", clock_endpoint),
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            )
+        _, errors = orchestrator.communicate(timeout=600)
+        assert orchestrator.returncode == 0, errors
+        for agent in lab.processes[1:]:
+            _, agent_errors = agent.communicate(timeout=60)
+            assert agent.returncode == 0, agent_errors
+    assert_same_steps(load_run(log), paper_run)
+
+
+def start_zenoh_run(log: Path, *overrides: str) -> subprocess.Popen:
+    command = cosim("run", str(PAPER_SCENARIO), "--transport", "zenoh", "--log", str(log), "--no-figures")
+    for override in overrides:
+        command += ["--set", override]
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def test_killed_agent_is_named_and_the_run_ends_cleanly(paper_run: RunLog, tmp_path: Path) -> None:
+    log = tmp_path / "killed.mcap"
+    run = start_zenoh_run(log)
+    try:
+        agents = agent_pids(run.pid)
+        wait_for_steps(log, 100)
+        os.kill(agents["v2"], signal.SIGKILL)
+        _, errors = run.communicate(timeout=60)
+    finally:
+        end([run])
+    assert run.returncode == 2
+    last_line = errors.strip().splitlines()[-1]
+    assert last_line.startswith("cosim: error: agent v2 died at tick "), errors
+    assert "Traceback" not in errors
+    assert not any(is_running(pid) for pid in agents.values())
+    kept = load_run(log)
+    assert kept.complete and kept.faults
+    assert len(kept.t) >= 100
+    assert_same_steps(kept, paper_run, steps=len(kept.t))
+
+
+def test_stopped_agent_is_named_as_silent_after_the_deadline(paper_run: RunLog, tmp_path: Path) -> None:
+    log = tmp_path / "stopped.mcap"
+    run = start_zenoh_run(log, "transport.deadline=2")
+    agents: dict[str, int] = {}
+    try:
+        agents = agent_pids(run.pid)
+        wait_for_steps(log, 100)
+        os.kill(agents["v3"], signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        _, errors = run.communicate(timeout=60)
+        elapsed = time.monotonic() - stopped_at
+    finally:
+        for pid in agents.values():
+            if is_running(pid):
+                os.kill(pid, signal.SIGKILL)
+        end([run])
+    assert run.returncode == 2
+    last_line = errors.strip().splitlines()[-1]
+    assert last_line.startswith("cosim: error: agent v3 sent no record for tick "), errors
+    assert last_line.endswith("within 2.0 s"), errors
+    assert 2.0 <= elapsed < 20.0
+    kept = load_run(log)
+    assert kept.complete
+    assert_same_steps(kept, paper_run, steps=len(kept.t))
+
+
+def test_agents_exit_by_themselves_when_the_orchestrator_dies(tmp_path: Path) -> None:
+    log = tmp_path / "orphaned.mcap"
+    clock_port, *agent_ports = free_loopback_ports(4)
+    clock_endpoint = tcp_endpoint("127.0.0.1", clock_port)
+    orchestrator = subprocess.Popen(
+        cosim("orchestrate", str(PAPER_SCENARIO), "--run-id", "orphans", "--listen", clock_endpoint,
+              "--log", str(log), "--no-figures"),
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    agents = [
+        subprocess.Popen(
+            cosim("agent", str(PAPER_SCENARIO), "--vessel", vessel, "--run-id", "orphans",
+                  "--listen", tcp_endpoint("127.0.0.1", port), "--connect", clock_endpoint),
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )
+        for vessel, port in zip(VESSELS, agent_ports)
+    ]
+    try:
+        wait_for_steps(log, 100)
+        orchestrator.kill()
+        killed_at = time.monotonic()
+        outcomes = [agent.communicate(timeout=30) for agent in agents]
+        elapsed = time.monotonic() - killed_at
+    finally:
+        end([orchestrator, *agents])
+    assert elapsed < 15.0
+    for agent, (_, errors) in zip(agents, outcomes):
+        assert agent.returncode == 2, errors
+        assert "orchestrator" in errors.strip().splitlines()[-1], errors
+    recovered = load_run(log)
+    assert not recovered.complete and len(recovered.t) >= 100
