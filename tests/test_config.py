@@ -10,7 +10,7 @@ import pytest
 
 from cosim.cli import main as cosim_main
 from cosim.config import load_scenario, scenario_from_mapping
-from cosim.config.cpf import estimate_signs
+from agents.cpf.law import estimate_signs
 from cosim.errors import ConfigError
 from cosim.locations import CONFIGS
 

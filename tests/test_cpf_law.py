@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 from agents.cpf.graph import topology_edges
 from agents.cpf.law import (
-    CPFGains, CPFLaw, composite_Vc, cooperation_error, initial_estimates, integrate_controller,
+    CPFGains, CPFLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
     lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters
@@ -348,16 +348,13 @@ def test_lyapunov_helpers_match_hand_computation():
 
 def test_initial_estimates_are_off_by_exactly_the_relative_error():
     current, phi_u = np.array((1.0, -1.0)), PAPER_VESSEL.phi_u
-    rng = np.random.default_rng(0)
-    draws = [initial_estimates(current, phi_u, 0.3, rng) for _ in range(20)]
+    draws = [initial_estimates(current, phi_u, 0.3, estimate_signs(7, i)) for i in range(20)]
     for nu_c_hat, phi_hat in draws:
         np.testing.assert_allclose(np.abs(nu_c_hat / current - 1), 0.3, rtol=1e-12)
         np.testing.assert_allclose(np.abs(phi_hat / phi_u - 1), 0.3, rtol=1e-12)
     signs = np.array([np.sign(np.concatenate(d) / np.concatenate((current, phi_u)) - 1) for d in draws])
     assert (signs > 0).any(axis=0).all() and (signs < 0).any(axis=0).all()  # both signs drawn
-    replay = initial_estimates(current, phi_u, 0.3, np.random.default_rng(0))
-    np.testing.assert_array_equal(replay[0], draws[0][0])
-    np.testing.assert_array_equal(replay[1], draws[0][1])
+    assert estimate_signs(7, 3) == estimate_signs(7, 3) != estimate_signs(8, 3)
 
 
 @pytest.mark.parametrize(

@@ -158,7 +158,7 @@ def test_a_bad_record_fails_its_schema(run_file):
     assert not validator.is_valid({key: value for key, value in record.items() if key != "zeta"})
 
 
-def test_transforms_and_scene_follow_each_vessel_pose(run_file):
+def test_transforms_move_hulls_locked_to_each_vessel_frame(run_file):
     tick = 121
     _, vessels, _, _ = synthetic.step(tick)
     log_time = round(synthetic.step_time(tick) * 1e9)
@@ -166,9 +166,9 @@ def test_transforms_and_scene_follow_each_vessel_pose(run_file):
     for _, channel, message, decoded in raw_messages(run_file):
         if channel.topic == "/tf" and message.log_time == log_time:
             transforms[decoded["child_frame_id"]] = decoded
-        if channel.topic == "/scene/vessels" and message.log_time == log_time:
+        if channel.topic == "/scene/vessels":
             scenes.append(decoded)
-    assert len(transforms) == 3 and len(scenes) == 1
+    assert len(transforms) == 3 and len(scenes) == 1  # hulls written once, moved by /tf
     for vessel_id, record in vessels.items():
         transform = transforms[f"vessel_{vessel_id}"]
         assert transform["parent_frame_id"] == "world"
@@ -182,10 +182,9 @@ def test_transforms_and_scene_follow_each_vessel_pose(run_file):
     entities = {entity["id"]: entity for entity in scenes[0]["entities"]}
     assert list(entities) == list(synthetic.VESSEL_IDS)
     hull = entities["v2"]["lines"][0]
-    assert entities["v2"]["frame_id"] == "world"
+    assert entities["v2"]["frame_id"] == "vessel_v2" and entities["v2"]["frame_locked"] is True
     assert hull["type"] == 1 and len(hull["points"]) >= 3  # LINE_LOOP outline
-    assert hull["pose"]["position"] == {"x": vessels["v2"]["x"], "y": vessels["v2"]["y"], "z": 0.0}
-    assert hull["pose"]["orientation"] == transforms["vessel_v2"]["rotation"]
+    assert hull["points"][0]["x"] > 0.0 and hull["points"][0]["y"] == 0.0  # bow along body x
     assert entities["v2"]["texts"][0]["text"] == "v2"
 
     paths = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/scene/paths")

@@ -201,6 +201,73 @@ def test_orchestrator_without_agents_names_them_at_start_up():
 # ---- whole runs ----
 
 
+PAIR = Consensus(x0={"v1": 2.0, "v2": -1.0}, edges=(("v1", "v2"), ("v2", "v1")))
+
+
+def run_pair_in_threads(ticks: int, on_records, *, agents_listen: bool = True,
+                        start_timeout: float = 10) -> tuple[dict[str, object], BaseException | None]:
+    """Both agents on threads of this process (each with its own session), the orchestrator here."""
+    port, *own_ports = free_ports(3)
+    keys = RunKeys("cosim", "threads")
+    outcomes: dict[str, object] = {}
+
+    def agent(vessel: str) -> None:
+        # A peer of the mesh listens too: gossip gives its address to its neighbours.
+        listen = [endpoint(own_ports[PAIR.vessels.index(vessel)])] if agents_listen else []
+        settings = ZenohSettings(listen=listen, connect=[endpoint(port)])
+        try:
+            outcomes[vessel] = run_agent(PAIR.agent(vessel), keys, settings, start_timeout=10, tick_timeout=10)
+        except RunFault as fault:
+            outcomes[vessel] = fault
+
+    threads = [threading.Thread(target=agent, args=(v,)) for v in PAIR.vessels]
+    for thread in threads:
+        thread.start()
+    error = None
+    try:
+        run_orchestrator(PAIR.vessels, keys, ZenohSettings(listen=[endpoint(port)]), ticks=ticks,
+                         on_records=on_records, start_timeout=start_timeout)
+    except BaseException as raised:  # handed to the test to check
+        error = raised
+    for thread in threads:
+        thread.join(timeout=15)
+    assert not any(thread.is_alive() for thread in threads)
+    return outcomes, error
+
+
+def test_agents_report_ticks_stepped_and_records_come_in_vessel_order():
+    seen = []
+    outcomes, error = run_pair_in_threads(25, lambda tick, records: seen.append((tick, list(records))))
+    assert error is None
+    assert outcomes == {"v1": 25, "v2": 25}
+    assert seen == [(tick, ["v1", "v2"]) for tick in range(25)]
+
+
+def test_a_failing_log_stops_the_agents_with_its_reason():
+    def on_records(tick: int, records: dict[str, bytes]) -> None:
+        if tick == 3:
+            raise OSError("disk full")
+
+    outcomes, error = run_pair_in_threads(25, on_records)
+    assert isinstance(error, OSError)
+    for vessel in PAIR.vessels:
+        assert str(outcomes[vessel]) == (
+            f"agent {vessel}: run stopped by the orchestrator at tick 4: orchestrator failed: OSError('disk full')"
+        )
+
+
+def test_peers_that_cannot_reach_each_other_are_named_with_what_they_miss():
+    outcomes, error = run_pair_in_threads(5, lambda tick, records: None, agents_listen=False, start_timeout=1.0)
+    expected = "agents v1, v2 not ready within 1.0 s (v1 sees no liveliness of v2; v2 sees no liveliness of v1)"
+    assert isinstance(error, RunFault) and str(error) == expected
+    assert str(outcomes["v1"]) == f"agent v1: run stopped by the orchestrator at tick 0: {expected}"
+
+
+def test_keys_and_settings_must_agree_on_the_prefix():
+    with pytest.raises(ValueError, match="^run keys use prefix 'fleet' but the zenoh settings say 'cosim'$"):
+        run_agent(PAIR.agent("v1"), RunKeys("fleet", "r"), ZenohSettings())
+
+
 def test_peer_mesh_matches_in_process_bit_for_bit(processes):
     (port,) = free_ports(1)
     agents = start_agents(processes, FOUR, "mesh", mode="peer", router_port=port)

@@ -11,6 +11,7 @@ X_|u|u_hat, Y_uv_hat, Y_ur_hat, N_|r|r_hat); the third component of nu_c_hat is 
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from agents.cpf.model import C, J, NominalModel, Phi_k, Phi_u, S
+from agents.cpf.model import NominalModel
 from agents.cpf.paths import Path, wrap_angle
 from cosim.errors import ConfigError
 
@@ -30,6 +31,7 @@ __all__ = [
     "NominalModel",
     "composite_Vc",
     "cooperation_error",
+    "estimate_signs",
     "initial_estimates",
     "integrate_controller",
     "lyapunov_V3",
@@ -105,6 +107,22 @@ class CPFEvaluation(NamedTuple):
     eta_d: np.ndarray   # (3,) desired pose at gamma
 
 
+class _Terms(NamedTuple):
+    """CPFEvaluation's content as plain floats (tuples), before any array is made."""
+
+    tau: tuple[float, float, float]
+    c_dot: list[float]
+    z1: tuple[float, float, float]
+    z2: tuple[float, float, float]
+    alpha: tuple[float, float, float]
+    xi: float
+    zeta: float
+    mu: float
+    rho: tuple[float, float, float]
+    pi: tuple[float, float, float, float]
+    eta_d: np.ndarray
+
+
 class CPFLaw:
     """Path-following + cooperation law of one vessel following `path` with speed factor R."""
 
@@ -114,9 +132,14 @@ class CPFLaw:
         self.gains = gains
         self.model = model
         self.v_d = self.R * gains.v_L
-        self._M = model.M
-        self._phi_k = model.phi_k
-        self._Sigma = gains.Sigma
+        # Plain floats for the per-component arithmetic of `_terms`.
+        self._K1 = tuple(gains.K1.tolist())
+        self._K2 = tuple(gains.K2.tolist())
+        self._Sigma_xy = tuple(gains.Sigma[:2].tolist())
+        self._Gamma = tuple(gains.Gamma.tolist())
+        self._m = (model.m_u, model.m_v, model.I_r)
+        self._phi_k = (model.X_u, model.N_r)
+        self._d, self._b = gains.d, gains.b
         self._e_over_R = gains.e / self.R
 
     def xi(self, c: np.ndarray) -> float:
@@ -137,42 +160,80 @@ class CPFLaw:
         neighbour_xi: Sequence[float],
     ) -> CPFEvaluation:
         """tau and c_dot at plant state (eta, nu_r), controller state c, neighbours' xi_j."""
-        K1, K2, M, v_d = self.gains.K1, self.gains.K2, self._M, self.v_d
-        gamma, gamma_dot, nu_c_hat_x, nu_c_hat_y = c[:4].tolist()
-        nu_c_hat = np.array((nu_c_hat_x, nu_c_hat_y, 0.0))
-        phi_hat = c[4:8]
-        eta_d, eta_d1, eta_d2 = self.path.evaluate(gamma)
-        J_ = J(eta[2])
-        Jt = J_.T
-        r = float(nu_r[2])
-        Phi_u_ = Phi_u(nu_r)
+        q = self._terms(eta, nu_r, c, neighbour_xi)
+        return CPFEvaluation(
+            tau=np.array(q.tau), c_dot=np.array(q.c_dot), z1=np.array(q.z1), z2=np.array(q.z2),
+            alpha=np.array(q.alpha), xi=q.xi, zeta=q.zeta, mu=q.mu, rho=np.array(q.rho),
+            pi=np.array(q.pi), eta_d=q.eta_d,
+        )
 
-        # Section 5, steps 1-4.
-        error = eta - eta_d
-        error[2] = wrap_angle(error[2])
-        z1 = Jt @ error
-        drift = Jt @ (nu_c_hat - eta_d1 * v_d)              # J^T (nu_c_hat - eta_d' v_d)
-        alpha = -drift - K1 * z1
-        z2 = nu_r - alpha
-        M_z2 = M @ z2
-        rho = J_ @ (z1 + K1 * M_z2)
-        pi = Phi_u_.T @ z2
-        nu_c_hat_dot = self._Sigma * rho                     # eq. 18a, third entry 0
-        phi_hat_dot = self.gains.Gamma * pi                  # eq. 18b
+    def rates(self, eta: np.ndarray, nu_r: np.ndarray, c: Sequence[float], neighbour_xi: Sequence[float]) -> list[float]:
+        """c_dot alone: what the controller's integrator needs at its inner stages."""
+        return self._terms(eta, nu_r, c, neighbour_xi).c_dot
+
+    def _terms(self, eta: Sequence[float], nu_r: Sequence[float], c: Sequence[float], neighbour_xi: Sequence[float]) -> _Terms:
+        """Sections 5 and 6 written out per component (J, S, C, Phi expanded by hand).
+
+        Vectors here are 3-tuples of floats: the law runs for every vessel at every RK4 stage,
+        and numpy's per-call overhead on 3-vectors would cost several times the arithmetic.
+        """
+        K1u, K1v, K1r = self._K1
+        K2u, K2v, K2r = self._K2
+        m_u, m_v, I_r = self._m
+        v_d = self.v_d
+        gamma, gamma_dot, a, b = c[0], c[1], c[2], c[3]
+        ph0, ph1, ph2, ph3 = c[4], c[5], c[6], c[7]
+        eta_d, d1, d2 = self.path.evaluate(gamma)
+        x, y, psi = float(eta[0]), float(eta[1]), float(eta[2])
+        u, v, r = float(nu_r[0]), float(nu_r[1]), float(nu_r[2])
+        cs, sn = math.cos(psi), math.sin(psi)
+
+        def Jt(w0: float, w1: float, w2: float) -> tuple[float, float, float]:
+            return cs * w0 + sn * w1, -sn * w0 + cs * w1, w2
+
+        # z1 = J^T (eta - eta_d), heading difference wrapped.
+        z1 = Jt(x - eta_d[0], y - eta_d[1], wrap_angle(psi - eta_d[2]))
+        # drift = J^T (nu_c_hat - eta_d' v_d); alpha = -drift - K1 z1; z2 = nu_r - alpha.
+        drift = Jt(a - d1[0] * v_d, b - d1[1] * v_d, -d1[2] * v_d)
+        alpha = (-drift[0] - K1u * z1[0], -drift[1] - K1v * z1[1], -drift[2] - K1r * z1[2])
+        z2 = (u - alpha[0], v - alpha[1], r - alpha[2])
+        Mz2 = (m_u * z2[0], m_v * z2[1], I_r * z2[2])
+        # rho = J (z1 + K1 M z2); pi = Phi_u^T z2.
+        w0, w1 = z1[0] + K1u * Mz2[0], z1[1] + K1v * Mz2[1]
+        rho = (cs * w0 - sn * w1, sn * w0 + cs * w1, z1[2] + K1r * Mz2[2])
+        pi = (abs(u) * u * z2[0], u * v * z2[1], u * r * z2[1], abs(r) * r * z2[2])
+        # Adaptation (18a, 18b as rates of the estimates); Sigma's third entry is 0.
+        Su, Sv = self._Sigma_xy
+        nu_c_hat_dot = (Su * rho[0], Sv * rho[1])
+        G0, G1, G2, G3 = self._Gamma
+        phi_hat_dot = (G0 * pi[0], G1 * pi[1], G2 * pi[2], G3 * pi[3])
+        # sigma = -K1 (nu_r - r S z1 + J^T nu_c_hat) + r S drift - J^T nu_c_hat_dot, S w = (-w1, w0, 0).
+        Jt_hat = Jt(a, b, 0.0)
+        Jt_hat_dot = Jt(nu_c_hat_dot[0], nu_c_hat_dot[1], 0.0)
         sigma = (
-            -K1 * (nu_r - r * (S @ z1) + Jt @ nu_c_hat)
-            + r * (S @ drift)
-            - Jt @ nu_c_hat_dot
+            -K1u * (u + r * z1[1] + Jt_hat[0]) - r * drift[1] - Jt_hat_dot[0],
+            -K1v * (v - r * z1[0] + Jt_hat[1]) + r * drift[0] - Jt_hat_dot[1],
+            -K1r * r,
         )
-        alpha_g = K1 * (Jt @ eta_d1) + (Jt @ eta_d2) * v_d
+        # alpha^gamma = K1 J^T eta_d' + J^T eta_d'' v_d.
+        Jt_d1, Jt_d2 = Jt(d1[0], d1[1], d1[2]), Jt(d2[0], d2[1], d2[2])
+        alpha_g = (
+            K1u * Jt_d1[0] + Jt_d2[0] * v_d,
+            K1v * Jt_d1[1] + Jt_d2[1] * v_d,
+            K1r * Jt_d1[2] + Jt_d2[2] * v_d,
+        )
+        # tau = -z1 - K2 z2 + C nu_r - Phi_k phi_k - Phi_u phi_hat + M (sigma + alpha^gamma v_d).
+        X_u, N_r = self._phi_k
         tau = (
-            -z1 - K2 * z2
-            + C(nu_r, self.model.m_u, self.model.m_v) @ nu_r
-            - Phi_k(nu_r) @ self._phi_k
-            - Phi_u_ @ phi_hat
-            + M @ (sigma + alpha_g * v_d)
+            -z1[0] - K2u * z2[0] - m_v * r * v - X_u * u - abs(u) * u * ph0 + m_u * (sigma[0] + alpha_g[0] * v_d),
+            -z1[1] - K2v * z2[1] + m_u * r * u - u * v * ph1 - u * r * ph2 + m_v * (sigma[1] + alpha_g[1] * v_d),
+            -z1[2] - K2r * z2[2] - N_r * r - abs(r) * r * ph3 + I_r * (sigma[2] + alpha_g[2] * v_d),
         )
-        mu = float(-(eta_d1 @ (J_ @ z1)) - alpha_g @ M_z2)
+        # mu = -(eta_d')^T J z1 - (alpha^gamma)^T M z2.
+        J_z1 = (cs * z1[0] - sn * z1[1], sn * z1[0] + cs * z1[1], z1[2])
+        mu = -(d1[0] * J_z1[0] + d1[1] * J_z1[1] + d1[2] * J_z1[2]) - (
+            alpha_g[0] * Mz2[0] + alpha_g[1] * Mz2[1] + alpha_g[2] * Mz2[2]
+        )
 
         # Section 6, eq. 24: neighbours summed in the caller's order (deterministic).
         xi = gamma / self.R
@@ -180,15 +241,9 @@ class CPFLaw:
         disagreement = 0.0
         for xi_j in neighbour_xi:
             disagreement += xi - xi_j
-        g = self.gains
-        u = -g.d * mu - g.b * zeta - self._e_over_R * disagreement
-
-        c_dot = np.empty(8)
-        c_dot[0] = gamma_dot
-        c_dot[1] = u
-        c_dot[2:4] = nu_c_hat_dot[:2]
-        c_dot[4:8] = phi_hat_dot
-        return CPFEvaluation(tau, c_dot, z1, z2, alpha, xi, zeta, mu, rho, pi, eta_d)
+        u_coop = -self._d * mu - self._b * zeta - self._e_over_R * disagreement
+        c_dot = [gamma_dot, u_coop, *nu_c_hat_dot, *phi_hat_dot]
+        return _Terms(tau, c_dot, z1, z2, alpha, xi, zeta, mu, rho, pi, eta_d)
 
 
 def integrate_controller(
@@ -216,14 +271,14 @@ def integrate_controller(
     if start is None:
         start = law.evaluate(eta, nu_r, c, neighbour_xi)
     dt = h / substeps
-    x = np.array(c, dtype=float)
+    x = [float(value) for value in c]
     for step in range(substeps):
-        k1 = start.c_dot if step == 0 else law.evaluate(eta, nu_r, x, neighbour_xi).c_dot
-        k2 = law.evaluate(eta, nu_r, x + 0.5 * dt * k1, neighbour_xi).c_dot
-        k3 = law.evaluate(eta, nu_r, x + 0.5 * dt * k2, neighbour_xi).c_dot
-        k4 = law.evaluate(eta, nu_r, x + dt * k3, neighbour_xi).c_dot
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x, start
+        k1 = start.c_dot.tolist() if step == 0 else law.rates(eta, nu_r, x, neighbour_xi)
+        k2 = law.rates(eta, nu_r, [xi + 0.5 * dt * ki for xi, ki in zip(x, k1)], neighbour_xi)
+        k3 = law.rates(eta, nu_r, [xi + 0.5 * dt * ki for xi, ki in zip(x, k2)], neighbour_xi)
+        k4 = law.rates(eta, nu_r, [xi + dt * ki for xi, ki in zip(x, k3)], neighbour_xi)
+        x = [xi + (dt / 6.0) * (a + 2.0 * b + 2.0 * c_ + d) for xi, a, b, c_, d in zip(x, k1, k2, k3, k4)]
+    return np.array(x), start
 
 
 def lyapunov_V3(
@@ -265,19 +320,28 @@ def composite_Vc(
     return float(np.sum(d / e * V3) + 0.5 * theta @ theta + 0.5 * np.sum(zeta**2 / e))
 
 
+def estimate_signs(seed: int, index: int, count: int = 6) -> tuple[float, ...]:
+    """Independent +-1 per estimate component of vessel `index`, a pure function of (seed, index).
+
+    A hash rather than a random generator, so the draw never changes with a library version
+    and adding a vessel leaves the others' draws as they were.
+    """
+    digest = hashlib.sha256(f"cosim/initial-estimates/{seed}/{index}".encode()).digest()
+    return tuple(1.0 if digest[k] & 1 else -1.0 for k in range(count))
+
+
 def initial_estimates(
     true_current: Sequence[float],
     true_phi_u: Sequence[float],
     relative_error: float,
-    rng: np.random.Generator,
+    signs: Sequence[float],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(nu_c_hat(0), phi_hat(0)) each component off by exactly `relative_error` of its true
-    value, with an independent random sign (current's two first, then phi_u's four).
+    """(nu_c_hat(0), phi_hat(0)), each component off by exactly `relative_error` of its true
+    value in the direction of its sign (the current's two first, then phi_u's four).
 
     The paper says only "initialised with a 30% error (each vehicle has an independent
-    initialization)"; a fixed magnitude with random sign is the literal reading.
+    initialization)"; a fixed magnitude with a drawn sign (`estimate_signs`) is the literal reading.
     """
     truth = np.concatenate((np.asarray(true_current, float), np.asarray(true_phi_u, float)))
-    signs = rng.choice((-1.0, 1.0), size=truth.size)
-    estimate = truth * (1.0 + signs * relative_error)
+    estimate = truth * (1.0 + np.asarray(signs, float) * relative_error)
     return estimate[:2], estimate[2:]

@@ -24,7 +24,7 @@ from agents.cpf.graph import (
     Edge, laplacian, laplacian_factor, neighbours, require_connected, validate_edges,
 )
 from agents.cpf.law import (
-    CPFGains, CPFLaw, composite_Vc, cooperation_error, initial_estimates, integrate_controller,
+    CPFGains, CPFLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
     lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters, plant_rhs
@@ -86,12 +86,12 @@ def paper_example(seed: int = 0, relative_error: float = 0.3) -> FleetSetup:
     vessel by vessel)."""
     current = np.array((1.0, -1.0))
     gains = paper_gains()
-    rng = np.random.default_rng(seed)
     laws, c0, eta0 = [], [], []
     for i in range(1, 4):
         radius = 10.0 * (i + 2)
         law = CPFLaw(Circle(radius), R=radius / 30.0, gains=gains, model=PAPER_VESSEL.nominal())
-        nu_c_hat0, phi_hat0 = initial_estimates(current, PAPER_VESSEL.phi_u, relative_error, rng)
+        signs = estimate_signs(seed, i - 1)
+        nu_c_hat0, phi_hat0 = initial_estimates(current, PAPER_VESSEL.phi_u, relative_error, signs)
         laws.append(law)
         c0.append(law.initial_state(nu_c_hat0, phi_hat0))
         eta0.append((50.0 + 10.0 * i, 10.0 * (i - 1), math.pi / 2))

@@ -93,11 +93,13 @@ def _axis_panel(ax: Axes, table: pd.DataFrame, axis: str, others: list[str], met
     x, labels = _positions(table, axis)
     y = table[metric].astype(float)
     never = _never_converged(table, metric)
-    groups = list(table.groupby(others, sort=False).groups.items()) if others else [((), table.index)]
+    groups = (
+        [(key, frame.index) for key, frame in table.groupby(others, sort=False, dropna=False)]
+        if others else [((), table.index)]
+    )
     if len(groups) <= MAX_LINES:
         for i, (key, rows) in enumerate(groups):
             order = x[rows].sort_values().index
-            key = key if isinstance(key, tuple) else (key,)
             style = "o-" if connect else "o"
             ax.plot(x[order], y[order], style, color=f"C{i}", ms=4, label=_group_label(others, key) or None)
     else:

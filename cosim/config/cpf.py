@@ -6,7 +6,6 @@ that only lists vessels and paths runs the paper's controller.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Literal
 
@@ -119,16 +118,6 @@ class CpfVesselSettings:
         return self.R * self.v_L
 
 
-def estimate_signs(seed: int, index: int, count: int) -> tuple[float, ...]:
-    """Independent +-1 per component of vessel `index`, a pure function of (seed, index).
-
-    A hash rather than a random generator, so the draw never changes with a library version
-    and adding a vessel leaves the others' draws as they were.
-    """
-    digest = hashlib.sha256(f"cosim/initial-estimates/{seed}/{index}".encode()).digest()
-    return tuple(1.0 if digest[k] & 1 else -1.0 for k in range(count))
-
-
 def _diagonal3(value: float | tuple[float, ...]) -> Triple:
     return (value, value, value) if isinstance(value, float) else tuple(value)
 
@@ -169,11 +158,13 @@ class CpfController(ControllerSpec):
         stated = scenario.vessels[index].initial_estimates
         if stated is not None:
             return stated.nu_c_hat, stated.phi_hat
-        error = self.initial_estimates.relative_error
-        truth = (scenario.current.u_c, scenario.current.v_c) + self.truth_phi_u.values()
-        signs = estimate_signs(scenario.seed, index, len(truth))
-        drawn = tuple(value * (1.0 + sign * error) for value, sign in zip(truth, signs))
-        return drawn[:2], drawn[2:]
+        from agents.cpf.law import estimate_signs, initial_estimates
+
+        nu_c_hat0, phi_hat0 = initial_estimates(
+            (scenario.current.u_c, scenario.current.v_c), self.truth_phi_u.values(),
+            self.initial_estimates.relative_error, estimate_signs(scenario.seed, index),
+        )
+        return tuple(nu_c_hat0.tolist()), tuple(phi_hat0.tolist())
 
     def vessel_settings(self, scenario: Scenario, index: int) -> CpfVesselSettings:
         vessel = scenario.vessels[index]

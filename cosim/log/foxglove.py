@@ -2,7 +2,8 @@
 
 Frames: `world` is the inertial frame with z up; vessel `i` has frame `vessel_<i>`, rotated
 about z by its heading `psi`, so body x points along the bow. The hull outline and label live
-in `/scene/vessels`, the desired paths in `/scene/paths`.
+in `/scene/vessels` (locked to the vessel frames, so written once), the desired paths in
+`/scene/paths`.
 """
 
 from __future__ import annotations
@@ -67,20 +68,21 @@ def frame_transform(timestamp: Message, parent: str, child: str, x: float, y: fl
     }
 
 
-def vessel_entity(
-    timestamp: Message, frame: str, vessel_id: str, color: Message, x: float, y: float, psi: float
-) -> Message:
-    """The hull outline at the vessel's pose and its id as a label; replaces the previous step's."""
+def vessel_entity(timestamp: Message, vessel_frame: str, vessel_id: str, color: Message) -> Message:
+    """The hull outline and id label, drawn in the vessel's own frame and locked to it.
+
+    Written once: Foxglove moves it with the vessel's `/tf` transform, so no step repeats it.
+    """
     return {
         "timestamp": timestamp,
-        "frame_id": frame,
+        "frame_id": vessel_frame,
         "id": vessel_id,
         "lifetime": FOREVER,
-        "frame_locked": False,
+        "frame_locked": True,
         "lines": [
             {
                 "type": LINE_LOOP,
-                "pose": {"position": {"x": x, "y": y, "z": 0.0}, "orientation": heading_quaternion(psi)},
+                "pose": _ORIGIN_POSE,
                 "thickness": 0.15,
                 "scale_invariant": False,
                 "points": _HULL_POINTS,
@@ -89,7 +91,7 @@ def vessel_entity(
         ],
         "texts": [
             {
-                "pose": {"position": {"x": x, "y": y, "z": _LABEL_HEIGHT}, "orientation": _IDENTITY},
+                "pose": {"position": {"x": 0.0, "y": 0.0, "z": _LABEL_HEIGHT}, "orientation": _IDENTITY},
                 "billboard": True,
                 "font_size": 14.0,
                 "scale_invariant": True,

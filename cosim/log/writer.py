@@ -244,7 +244,7 @@ class RunLogWriter:
         ]
         self._tf_channel = register(topics.TF_TOPIC, JSON, self._schema(schemas.FRAME_TRANSFORM))
         scene_schema = self._schema(schemas.SCENE_UPDATE)
-        self._scene_channel = register(topics.SCENE_VESSELS_TOPIC, JSON, scene_schema)
+        hulls_channel = register(topics.SCENE_VESSELS_TOPIC, JSON, scene_schema)
         paths_channel = register(topics.SCENE_PATHS_TOPIC, JSON, scene_schema)
         self._fleet_channel = register(topics.FLEET_TOPIC, JSON, self._schema(schemas.fleet_record(self._fleet_fields)))
         self._events_channel = register(topics.EVENTS_TOPIC, JSON, self._schema(schemas.LOG))
@@ -260,6 +260,8 @@ class RunLogWriter:
             for vessel in self._vessels
         ]
         self._mcap.add_message(paths_channel, 0, _to_json(foxglove.scene_update(entities)), 0)
+        hulls = [foxglove.vessel_entity(start, vessel.frame, vessel.vessel_id, vessel.color) for vessel in self._vessels]
+        self._mcap.add_message(hulls_channel, 0, _to_json(foxglove.scene_update(hulls)), 0)
         self._flush()
 
     # -- steps ------------------------------------------------------------------------------
@@ -283,7 +285,7 @@ class RunLogWriter:
         edge_messages: Sequence[tuple[str, str, int, Value]] = (),
     ) -> None:
         """Log one lockstep step, in a fixed order: per vessel its record and its transform,
-        the scene, the fleet record, then the edge messages in edge order."""
+        the fleet record, then the edge messages in edge order."""
         self._busy = True
         try:
             self._write_step(int(tick), float(t), vessels, fleet, edge_messages)
@@ -312,7 +314,6 @@ class RunLogWriter:
 
         # Encode the whole step before adding any of it, so a bad record leaves no half step.
         payloads: list[tuple[int, bytes]] = []
-        entities = []
         for vessel in self._vessels:
             values = vessels.get(vessel.vessel_id)
             if values is None:
@@ -322,8 +323,6 @@ class RunLogWriter:
             payloads.append((vessel.record_channel, _to_json(record)))
             transform = foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, x, y, psi)
             payloads.append((self._tf_channel, _to_json(transform)))
-            entities.append(foxglove.vessel_entity(stamp, topics.WORLD_FRAME, vessel.vessel_id, vessel.color, x, y, psi))
-        payloads.append((self._scene_channel, _to_json(foxglove.scene_update(entities))))
         payloads.append((self._fleet_channel, _to_json(self._record("fleet", self._fleet_fields, fleet, tick, t))))
 
         edge_payloads = []

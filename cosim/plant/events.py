@@ -18,6 +18,13 @@ MAX_EVENTS_PER_STEP = 100_000
 _MAX_LOCATE_ITERATIONS = 400
 
 
+def termination(access: FmiAccess, t: float) -> FmuError:
+    """The error for an FMU that asked to end the simulation: a plant cannot go on from it."""
+    access.failed = True
+    last = access.log.last_message() or "(the FMU logged no message)"
+    return FmuError(f"{access.path}: the FMU asked to terminate the simulation at t={t:.9g}: {last}")
+
+
 def event_iteration(access: FmiAccess) -> float | None:
     """Iterate the FMU's discrete states (it is in event mode) and return to continuous time.
 
@@ -27,9 +34,7 @@ def event_iteration(access: FmiAccess) -> float | None:
     for _ in range(MAX_EVENT_ITERATIONS):
         update = access.update_discrete_states()
         if update.terminate:
-            access.failed = True
-            last = access.log.last_message() or "(the FMU logged no message)"
-            raise FmuError(f"{access.path}: the FMU asked to terminate at t={access.time.value:.9g}: {last}")
+            raise termination(access, access.time.value)
         if not update.needs_more:
             break
     else:

@@ -446,8 +446,8 @@ class Fmi3Access(FmiAccess):
             self.check(status, "fmi3DoStep")
         if self.terminate_flag.value:
             self.failed = True
-            raise FmuError(f"{self.path}: fmi3DoStep asked to terminate the simulation at t={t + h:.9g}: "
-                           f"{self.log.last_message() or '(the FMU logged no message)'}")
+            last = self.log.last_message() or "(the FMU logged no message)"
+            raise FmuError(f"{self.path}: fmi3DoStep asked to terminate the simulation at t={t + h:.9g}: {last}")
         if self._early_return.value:
             raise FmuError(f"{self.path}: fmi3DoStep returned early at t={self._last_time.value:.9g}")
 

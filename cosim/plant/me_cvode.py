@@ -16,7 +16,7 @@ from fmpy.sundials import CVodeSolver
 from fmpy.sundials.libraries import sundials_cvode
 
 from cosim.errors import FmuError
-from cosim.plant.events import MAX_EVENTS_PER_STEP, handle_event
+from cosim.plant.events import MAX_EVENTS_PER_STEP, handle_event, termination
 from cosim.plant.fmi_access import FmiAccess
 from cosim.plant.solver_spec import SolverSpec
 
@@ -120,9 +120,8 @@ class CvodeStepper:
                 access.set_time(t_reached)  # (the solver has already set the states there)
                 enter, terminate = access.completed_step()
                 if terminate:
-                    access.failed = True
-                    raise FmuError(f"{access.path}: the FMU asked to terminate at t={t_reached:.9g}")
-                if not (state_event or (time_event and t_reached == target) or enter):
+                    raise termination(access, t_reached)
+                if not (state_event or time_event or enter):
                     t = t_reached
                     continue
             else:

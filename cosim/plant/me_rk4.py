@@ -14,7 +14,7 @@ Both paths leave the FMU at the macro step's end in continuous-time mode.
 from __future__ import annotations
 
 from cosim.errors import FmuError
-from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, locate_state_event
+from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, locate_state_event, termination
 from cosim.plant.fmi_access import FmiAccess
 from cosim.plant.rk4_kernel import plain_substep
 from cosim.plant.solver_spec import SolverSpec
@@ -84,14 +84,8 @@ class Rk4Stepper:
     def _step_event(self, t: float) -> None:
         """completedIntegratorStep asked for event mode (or to terminate) at ``t``."""
         if self._terminate.value:
-            self._terminated(t)
+            raise termination(self.access, t)
         self._event_at()
-
-    def _terminated(self, t: float) -> None:
-        access = self.access
-        access.failed = True
-        last = access.log.last_message() or "(the FMU logged no message)"
-        raise FmuError(f"{access.path}: the FMU asked to terminate at t={t:.9g}: {last}")
 
     def _rk4(self, ta: float, x0: list[float], k1: list[float], tb: float) -> list[float]:
         """One RK4 step from (ta, x0) with k1 known, leaving the FMU at (tb, result)."""
@@ -146,7 +140,7 @@ class Rk4Stepper:
                     x1, z1, tb, time_event = self._locate(ta, x0, k1, tb, x1, z1, time_event)
                 enter, terminate = access.completed_step()
                 if terminate:
-                    self._terminated(tb)
+                    raise termination(access, tb)
                 if state_event or time_event or enter:
                     self._event_at()
                     x1 = self.x

@@ -1,12 +1,14 @@
 """The hot path: one RK4 sub-step of an FMU without events, as straight-line Python.
 
-Per sub-step it makes the FMI calls RK4 needs and no others (k1 needs none but
-getDerivatives: the FMU is already at the sub-step's start): 4 getDerivatives, 2 setTime,
-4 setContinuousStates, and completedIntegratorStep unless the FMU declares it unneeded. The arithmetic is on Python floats, written
-out per state: for a handful of states a loop (comprehension or numpy call) costs more than
-the arithmetic itself. The source is generated for the FMU's number of states, once; it
-reads the derivatives by unpacking a memoryview and writes states with struct.pack_into,
-the cheapest conversions between a C buffer and Python floats measured here.
+Per sub-step it makes the FMI calls RK4 needs and no others (k1 needs only getDerivatives:
+the FMU is already at the sub-step's start): 4 getDerivatives, 2 setTime, 4
+setContinuousStates, and completedIntegratorStep unless the FMU declares it unneeded.
+The arithmetic is on Python floats, written out per state: for a handful of states a loop
+(comprehension or numpy call) costs more than the arithmetic itself. The source is generated
+for the FMU's number of states, once; it reads the derivatives by unpacking a memoryview and
+writes states with struct.pack_into, the cheapest conversions between a C buffer and Python
+floats measured here. Plain IEEE float arithmetic (no BLAS, no fused multiply-add) also keeps
+results the same on every machine.
 
 The formulas (``a + hh*k`` per stage, ``a + h6*(k1 + 2*(k2 + k3) + k4)`` at the end) are the
 ones the event-handling path in me_rk4.py uses, so both paths give the same bits.
@@ -14,8 +16,8 @@ ones the event-handling path in me_rk4.py uses, so both paths give the same bits
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 import struct
+from collections.abc import Callable, Sequence
 from functools import cache
 
 from cosim.plant.fmi_access import FmiAccess
@@ -77,9 +79,9 @@ def _source(nx: int, completed_step: bool) -> str:
 
 
 def plain_substep(access: FmiAccess) -> Substep:
-    """``substep(x0, ta, tb) -> x1`` (a tuple): one RK4 step of the FMU from (ta, x0), which it must be
-    at, to tb, leaving it there. Afterwards ``access.enter_flag`` / ``access.terminate_flag``
-    hold what completedIntegratorStep said."""
+    """``substep(x0, ta, tb) -> x1`` (a tuple): one RK4 step of the FMU from (ta, x0), where
+    it must be, to tb, leaving it there. Afterwards ``access.enter_flag`` and
+    ``access.terminate_flag`` hold what completedIntegratorStep said."""
     raw = access.raw
     namespace = {
         "c": access.c,
@@ -91,7 +93,6 @@ def plain_substep(access: FmiAccess) -> Substep:
         "tm": access.time,
         "xb": access.x,
         "db": access.dx,
-        # the cheapest ways found from a C buffer to Python floats and back
         "derivatives": memoryview(access.dx).cast("B").cast("d"),
         "pack": struct.Struct(f"@{access.nx}d").pack_into,
         "nx": access.nx_c,

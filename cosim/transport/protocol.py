@@ -148,6 +148,7 @@ def name_list(names: Iterable[str]) -> str:
 class Phase(enum.Enum):
     """Where an agent's loop is within its current tick."""
 
+    START = "start"  # waiting for the liveliness of its neighbours and the orchestrator
     CLOCK = "clock"  # waiting for the clock to release this tick
     MESSAGES = "messages"  # waiting for in-neighbours' messages of this tick
     STEPPING = "stepping"  # inside its own step()
@@ -159,7 +160,7 @@ class AgentStatus:
 
     tick: int
     phase: Phase
-    missing: tuple[str, ...] = ()  # in-neighbours whose message of `tick` it still waits for
+    missing: tuple[str, ...] = ()  # whom it waits for: in-neighbours' messages, or tokens at start
 
     def to_bytes(self) -> bytes:
         return json.dumps({"tick": self.tick, "phase": self.phase.value, "missing": self.missing}).encode()

@@ -29,6 +29,7 @@ from cosim.transport.protocol import (
 )
 from cosim.transport.zenoh_session import (
     ZenohSettings,
+    check_prefix,
     declare_lockstep_publisher,
     open_session,
     status_key,
@@ -61,6 +62,7 @@ def run_agent(
     disappears, if no clock or neighbour message arrives within `tick_timeout`, or if the
     orchestrator stops the run for a fault.
     """
+    check_prefix(keys, settings)
     me = agent.vessel_id
     mailbox = Mailbox()
     with open_session(settings) as session, ExitStack() as declared:
@@ -98,7 +100,7 @@ class _AgentLoop:
         self.alive: set[str] = set()
         self.latest_clock = -1
         self.tick = 0
-        self.status = AgentStatus(0, Phase.CLOCK)  # replaced whole, read by the query thread
+        self.status = AgentStatus(0, Phase.START)  # replaced whole, read by the query thread
 
     def answer_status(self, query: zenoh.Query) -> None:
         query.reply(status_key(self.keys, self.me), self.status.to_bytes())
@@ -123,9 +125,9 @@ class _AgentLoop:
         needed = {self.keys.agent_alive(n): n for n in neighbours}
         needed[self.keys.orchestrator_alive] = "the orchestrator"
         deadline = time.monotonic() + timeout
-        while not needed.keys() <= self.alive:
+        while absent := tuple(name for key, name in needed.items() if key not in self.alive):
+            self.status = AgentStatus(0, Phase.START, absent)
             if not self._handle_next(deadline):
-                absent = [name for key, name in needed.items() if key not in self.alive]
                 raise RunFault(
                     f"agent {self.me}: start-up timed out after {timeout} s: no liveliness from {', '.join(absent)}"
                 )

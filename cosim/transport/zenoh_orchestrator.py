@@ -34,6 +34,7 @@ from cosim.transport.protocol import (
 )
 from cosim.transport.zenoh_session import (
     ZenohSettings,
+    check_prefix,
     declare_lockstep_publisher,
     open_session,
     status_key,
@@ -73,6 +74,7 @@ def run_orchestrator(
     Raises RunFault naming the agent (and tick) that died, stayed silent past `deadline`, or did
     not get ready within `start_timeout`; the agents still running are sent stop first.
     """
+    check_prefix(keys, settings)
     vessels = tuple(vessel_ids)
     if not vessels or len(set(vessels)) != len(vessels):
         raise ValueError(f"vessel ids must be unique and at least one: {list(vessels)}")
@@ -134,9 +136,8 @@ class _Clock:
             event = self.mailbox.next(deadline)
             if event is None:
                 waiting = [v for v in self.vessels if v not in self.ready or v not in self.alive]
-                absent = [v for v in waiting if v not in self.alive]
-                detail = f"not alive: {', '.join(absent)}" if absent else "alive but not ready"
-                raise _AgentFault(f"{name_list(waiting)} not ready within {timeout} s ({detail})", waiting)
+                raise _AgentFault(f"{name_list(waiting)} not ready within {timeout} s ({self._start_detail(waiting)})",
+                                  waiting)
             if event.kind is EventKind.FRAME:
                 tick, _ = frames.unpack(event.data)
                 if tick == READY_TICK:
@@ -144,6 +145,17 @@ class _Clock:
             elif self._liveliness(event.kind, event.source) == "died":
                 vessel = self.vessel_of_token[event.source]
                 raise _AgentFault(f"agent {vessel} died during start-up (liveliness lost)", [vessel])
+
+    def _start_detail(self, waiting: list[str]) -> str:
+        """Which agents are not even alive, and what the alive ones still wait for."""
+        absent = [v for v in waiting if v not in self.alive]
+        parts = [f"not alive: {', '.join(absent)}"] if absent else []
+        statuses = self.ask_statuses() if len(absent) < len(waiting) else {}
+        for vessel in waiting:
+            status = statuses.get(vessel)
+            if vessel in self.alive and status is not None and status.missing:
+                parts.append(f"{vessel} sees no liveliness of {', '.join(status.missing)}")
+        return "; ".join(parts) or "alive but not ready"
 
     def collect(self, tick: int, timeout: float) -> dict[str, bytes]:
         deadline = time.monotonic() + timeout

@@ -49,6 +49,12 @@ class ZenohSettings:
         return RunKeys(self.prefix, run_id)
 
 
+def check_prefix(keys: RunKeys, settings: ZenohSettings) -> None:
+    """Keys under another prefix than the settings say would make a run that never starts."""
+    if keys.prefix != settings.prefix:
+        raise ValueError(f"run keys use prefix {keys.prefix!r} but the zenoh settings say {settings.prefix!r}")
+
+
 def build_config(settings: ZenohSettings) -> zenoh.Config:
     """A Zenoh configuration stating every choice that decides who talks to whom."""
     config = zenoh.Config()
