@@ -22,17 +22,17 @@ _labs = itertools.count()
 
 
 def _ip(*args: str) -> None:
-    result = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=10)
+    result = subprocess.run(["ip", *args], check=False, capture_output=True, text=True, timeout=10)
     if result.returncode != 0:
         raise RuntimeError(f"`ip {' '.join(args)}` failed: {result.stderr.strip()}")
 
 
 def _delete_namespace(name: str) -> None:
-    subprocess.run(["ip", "netns", "del", name], capture_output=True, timeout=10)
+    subprocess.run(["ip", "netns", "del", name], check=False, capture_output=True, timeout=10)
 
 
 def namespaces() -> set[str]:
-    listing = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, timeout=10).stdout
+    listing = subprocess.run(["ip", "netns", "list"], check=False, capture_output=True, text=True, timeout=10).stdout
     return {line.split()[0] for line in listing.splitlines() if line.strip()}
 
 

@@ -109,7 +109,7 @@ sweep:
         f"{junk}: not an FMU (not a zip archive)",
         f"{PAPER}: --set controller.gains.K2=-5.0: controller.gains.K2: expected a positive number or a list of 3, got -5.0",
     ]
-    assert result.failed == [table["case_id"][1], table["case_id"][2]]
+    assert sorted(result.failed) == sorted(table["case_id"][1:])
     assert math.isfinite(table["z1_final_max"][0]) and table[["z1_final_max"]].iloc[1:].isna().all().all()
     assert list(table["vessels"].astype(object).where(table["vessels"].notna(), None)) == [3, 3, None]
 
@@ -165,6 +165,7 @@ def test_random_draws_are_reproducible_and_independent_per_axis(tmp_path: Path) 
     two_axes = """
 name: draws
 base: PAPER
+set: {graph.edges: null}
 sweep:
   random:
     count: 5
@@ -232,7 +233,7 @@ BAD_BATCHES = [
     ("sweep:\n  random: {count: 2, axes: {controller.gains.E: {uniform: [0.0, 1.0]}}}",
      "sweep.random.seed: required key is missing"),
     ("sweep:\n  grid: {time.duration: [1.0, .nan]}",
-     "sweep.grid.time.duration[1]: expected a finite number, text, list or mapping, got nan"),
+     "sweep.grid.time.duration[1]: expected a finite number, text, list or mapping, got .nan"),
     ("sweep:\n  grid: {base: [PAPER]}", "base: give either 'base' or a 'base' sweep axis, not both"),
     ("output: 'runs/{nam}'", "output: expected a folder name with the placeholder {name}, got 'runs/{nam}'"),
     ("workers: 0", "workers: expected a number >= 1, got 0"),

@@ -11,7 +11,6 @@ import os
 import subprocess
 
 import pytest
-
 from netns import TEST_SUBNET, namespaces, netns_lab, netns_probe
 from zenoh_toy_agent import Consensus, step_in_process, toy_argv
 
@@ -37,13 +36,12 @@ def require_namespaces():
 
 def test_lab_is_removed_on_failure_and_leaves_the_host_namespace_alone():
     before = subprocess.run(["ip", "-o", "addr"], capture_output=True, text=True, check=True).stdout
-    with pytest.raises(RuntimeError, match="^failing inside the lab$"):
-        with netns_lab(2) as lab:
-            names = {lab.hub, *(host.namespace for host in lab.hosts)}
-            assert names <= namespaces()
-            assert [host.address for host in lab.hosts] == [f"{TEST_SUBNET}.1", f"{TEST_SUBNET}.2"]
-            sleeper = lab.run(lab.hosts[0], ["sleep", "30"])
-            raise RuntimeError("failing inside the lab")
+    with pytest.raises(RuntimeError, match="^failing inside the lab$"), netns_lab(2) as lab:
+        names = {lab.hub, *(host.namespace for host in lab.hosts)}
+        assert names <= namespaces()
+        assert [host.address for host in lab.hosts] == [f"{TEST_SUBNET}.1", f"{TEST_SUBNET}.2"]
+        sleeper = lab.run(lab.hosts[0], ["sleep", "30"])
+        raise RuntimeError("failing inside the lab")
     assert sleeper.returncode is not None
     assert not names & namespaces()
     after = subprocess.run(["ip", "-o", "addr"], capture_output=True, text=True, check=True).stdout
@@ -58,7 +56,8 @@ def test_toy_run_across_namespaces_matches_in_process(tmp_path, orchestrator_mod
         orchestrator_host = lab.hosts[0]
         orchestrator = lab.run(
             orchestrator_host,
-            toy_argv("orchestrator", FOUR, "netns", mode=orchestrator_mode, listen=[orchestrator_host.endpoint(ORCHESTRATOR_PORT)],
+            toy_argv("orchestrator", FOUR, "netns", mode=orchestrator_mode,
+                     listen=[orchestrator_host.endpoint(ORCHESTRATOR_PORT)],
                      extra=["--ticks", str(TICKS), "--out", str(out)]),
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         )

@@ -15,14 +15,6 @@ import time
 import numpy as np
 import pytest
 import zenoh
-
-from cosim.errors import RunFault
-from cosim.transport import frames
-from cosim.transport.keys import RunKeys
-from cosim.transport.protocol import AgentStatus, Offer, Phase, StepAgent, TickInbox, blame_silent
-from cosim.transport.zenoh_agent import run_agent
-from cosim.transport.zenoh_orchestrator import run_orchestrator
-from cosim.transport.zenoh_session import ZenohSettings, build_config, open_session
 from zenoh_toy_agent import (
     Consensus,
     Processes,
@@ -33,6 +25,14 @@ from zenoh_toy_agent import (
     toy_argv,
     wait_exit,
 )
+
+from cosim.errors import RunFault
+from cosim.transport import frames
+from cosim.transport.keys import RunKeys
+from cosim.transport.protocol import AgentStatus, Offer, Phase, StepAgent, TickInbox, blame_silent
+from cosim.transport.zenoh_agent import run_agent
+from cosim.transport.zenoh_orchestrator import run_orchestrator
+from cosim.transport.zenoh_session import ZenohSettings, build_config, open_session
 
 FOUR = Consensus(
     x0={"v1": 1.0, "v2": -2.0, "v3": 0.5, "v4": 3.25},
@@ -183,12 +183,22 @@ def test_settings_reject_a_client_without_router_and_unknown_modes():
         ZenohSettings(mode="mesh")
 
 
+def test_a_taken_port_is_a_one_line_run_fault():
+    settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
+    with open_session(settings), pytest.raises(RunFault) as fault, open_session(settings):
+        pass
+    message = str(fault.value)
+    assert message.startswith(f"cannot open a zenoh peer session (listen {settings.listen}, connect []): ")
+    assert "Address already in use" in message and ".rs:" not in message and "\n" not in message
+
+
 # ---- start-up gating ----
 
 
 def test_agent_without_orchestrator_times_out_naming_what_is_missing():
     settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
-    with pytest.raises(RunFault, match=r"^agent v1: start-up timed out after 0.5 s: no liveliness from v2, the orchestrator$"):
+    expected = r"^agent v1: start-up timed out after 0.5 s: no liveliness from v2, the orchestrator$"
+    with pytest.raises(RunFault, match=expected):
         run_agent(LINE.agent("v1"), RunKeys("cosim", "lonely"), settings, start_timeout=0.5)
 
 
@@ -300,15 +310,16 @@ def test_concurrent_runs_on_one_router_never_mix(processes):
             results[name] = error
 
     with open_session(ZenohSettings(mode="router", listen=[endpoint(port)])):
-        agents = {**{("a", v): p for v, p in start_agents(processes, LINE, "run-a", mode="client", router_port=port).items()},
-                  **{("b", v): p for v, p in start_agents(processes, other, "run-b", mode="client", router_port=port).items()}}
-        threads = [threading.Thread(target=run, args=("run-a", LINE)), threading.Thread(target=run, args=("run-b", other))]
+        agents = [*start_agents(processes, LINE, "run-a", mode="client", router_port=port).values(),
+                  *start_agents(processes, other, "run-b", mode="client", router_port=port).values()]
+        threads = [threading.Thread(target=run, args=(name, consensus))
+                   for name, consensus in (("run-a", LINE), ("run-b", other))]
         for thread in threads:
             thread.start()
         for thread in threads:
             thread.join(timeout=60)
         assert not any(thread.is_alive() for thread in threads)
-        for process in agents.values():
+        for process in agents:
             assert wait_exit(process, timeout=10)[0] == 0
     assert_matches_references(LINE, results["run-a"], 60)
     assert_matches_references(other, results["run-b"], 60)

@@ -149,7 +149,8 @@ def free_ports(count: int) -> list[int]:
 
 def toy_argv(role: str, consensus: Consensus, run_id: str, *, mode: str, listen: Sequence[str] = (),
              connect: Sequence[str] = (), extra: Sequence[str] = ()) -> list[str]:
-    argv = [sys.executable, str(Path(__file__).resolve()), role, "--scenario", consensus.to_json(), "--run-id", run_id, "--mode", mode]
+    argv = [sys.executable, str(Path(__file__).resolve()), role,
+            "--scenario", consensus.to_json(), "--run-id", run_id, "--mode", mode]
     for endpoint in listen:
         argv += ["--listen", endpoint]
     for endpoint in connect:

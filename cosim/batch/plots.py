@@ -73,10 +73,10 @@ def _positions(table: pd.DataFrame, axis: str) -> tuple[pd.Series, dict | None]:
 
 
 def _never_converged(table: pd.DataFrame, metric: str) -> pd.Series:
-    """Rows to mark as never converged (drawn at the run's length, apart from the lines)."""
+    """Successful rows to mark as never converged (drawn at the run's length, off the lines)."""
     if metric != NEVER:
         return pd.Series(False, index=table.index)
-    return table[metric].isna()
+    return (table["status"] == OK) & table[metric].isna()
 
 
 def _scale(ax: Axes, values: pd.Series) -> None:
@@ -93,9 +93,10 @@ def _axis_panel(ax: Axes, table: pd.DataFrame, axis: str, others: list[str], met
     x, labels = _positions(table, axis)
     y = table[metric].astype(float)
     never = _never_converged(table, metric)
+    done = table[table["status"] == OK]
     groups = (
-        [(key, frame.index) for key, frame in table.groupby(others, sort=False, dropna=False)]
-        if others else [((), table.index)]
+        [(key, frame.index) for key, frame in done.groupby(others, sort=False, dropna=False)]
+        if others else [((), done.index)]
     )
     if len(groups) <= MAX_LINES:
         for i, (key, rows) in enumerate(groups):
@@ -103,11 +104,15 @@ def _axis_panel(ax: Axes, table: pd.DataFrame, axis: str, others: list[str], met
             style = "o-" if connect else "o"
             ax.plot(x[order], y[order], style, color=f"C{i}", ms=4, label=_group_label(others, key) or None)
     else:
-        ax.plot(x, y, "o", color="C0", ms=3, alpha=0.5)
-        median = y.groupby(x).median()
+        ax.plot(x[done.index], y[done.index], "o", color="C0", ms=3, alpha=0.5)
+        median = y[done.index].groupby(x[done.index]).median()
         ax.plot(median.index, median.values, "-", color="k", lw=1.5, label="median")
     if never.any():
         ax.plot(x[never], table.loc[never, "duration"], "x", color="red", ms=8, mew=2, label="never converged")
+    failed = table["status"] != OK
+    if failed.any():  # at the foot of the panel: a failed run has no metrics
+        ax.plot(x[failed], [0.03] * int(failed.sum()), "v", color="k", ms=7,
+                transform=ax.get_xaxis_transform(), label="run failed")
     if labels is not None:
         ax.set_xticks(range(len(labels)), list(labels.values()), rotation=20, ha="right")
     _scale(ax, y)
@@ -140,7 +145,11 @@ def plot_axis(table: pd.DataFrame, others: list[str], axis: str, out: Path, titl
     return _save(figure, out)
 
 
-def _cell_text(value: float, never: bool) -> str:
+def _cell_text(value: float, status: str | None, never: bool) -> str:
+    if status is None:
+        return ""
+    if status != OK:
+        return "failed"
     return "never" if never else ("-" if not np.isfinite(value) else f"{value:.3g}")
 
 
@@ -167,17 +176,20 @@ def plot_heatmaps(table: pd.DataFrame, rows_axis: str, columns_axis: str, out: P
     panels = figure.subplots(math.ceil(len(metrics) / columns), columns, squeeze=False).ravel()
     for ax, metric in zip(panels, metrics):
         grid = np.full((len(row_values), len(column_values)), np.nan)
+        status = np.full(grid.shape, None, dtype=object)  # None: the case has not run (yet)
         never = np.zeros_like(grid, dtype=bool)
         for _, row in table.iterrows():
             i, j = row_values.index(row[rows_axis]), column_values.index(row[columns_axis])
             grid[i, j] = row[metric]
-            never[i, j] = metric == NEVER and not np.isfinite(row[metric])
+            status[i, j] = row["status"]
+            never[i, j] = metric == NEVER and row["status"] == OK and not np.isfinite(row[metric])
         norm = _norm(grid[np.isfinite(grid)])
         image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis", norm=norm)
         image.cmap.set_bad("0.85")
         for (i, j), value in np.ndenumerate(grid):
             dark = np.isfinite(value) and norm(value) < 0.6
-            ax.text(j, i, _cell_text(value, never[i, j]), ha="center", va="center", fontsize=7, color="w" if dark else "k")
+            text = _cell_text(value, status[i, j], never[i, j])
+            ax.text(j, i, text, ha="center", va="center", fontsize=7, color="w" if dark else "k")
         ax.set_xticks(range(len(column_values)), [column_labels[v] for v in column_values], rotation=20, ha="right")
         ax.set_yticks(range(len(row_values)), [row_labels[v] for v in row_values])
         ax.set_xlabel(columns_axis)
@@ -186,16 +198,17 @@ def plot_heatmaps(table: pd.DataFrame, rows_axis: str, columns_axis: str, out: P
         figure.colorbar(image, ax=ax, shrink=0.8)
     for ax in panels[len(metrics):]:
         ax.set_visible(False)
-    figure.suptitle(f"{title}: {rows_axis} x {columns_axis} (grey: no successful run)")
+    figure.suptitle(f"{title}: {rows_axis} x {columns_axis} (grey: no value)")
     return _save(figure, out)
 
 
 def plot_batch(table: pd.DataFrame, batch: Batch, folder: Path) -> list[Path]:
-    """Every comparison figure of the batch's successful cases, as PNGs in `folder`."""
-    done = table[table["status"] == OK].reset_index(drop=True)
+    """Every comparison figure of the batch's cases, as PNGs in `folder` (failed cases are
+    marked where they sit on the axes)."""
     sweep = batch.spec.sweep
-    if done.empty or not batch.axes:
+    if not (table["status"] == OK).any() or not batch.axes:
         return []
+    table = table.reset_index(drop=True)
     # Grid axes vary independently; zipped or randomly drawn axes move with their block,
     # so an axis's lines follow every axis outside its block (and the other grid axes).
     blocks = [list(block) for block in (sweep.zip, sweep.random and sweep.random.axes) if block]
@@ -205,8 +218,8 @@ def plot_batch(table: pd.DataFrame, batch: Batch, folder: Path) -> list[Path]:
         block = next(block for block in blocks if axis in block)
         others = [other for other in batch.axes if other not in block]
         drawn = sweep.random is not None and axis in sweep.random.axes
-        figures.append(plot_axis(done, others, axis, folder / f"axis-{axis}.png", batch.name, connect=not drawn))
+        figures.append(plot_axis(table, others, axis, folder / f"axis-{axis}.png", batch.name, connect=not drawn))
     if sweep.grid is not None and len(sweep.grid) == 2 and sweep.zip is None and sweep.random is None:
         first, second = sweep.grid
-        figures.append(plot_heatmaps(done, first, second, folder / f"heatmap-{first}-{second}.png", batch.name))
+        figures.append(plot_heatmaps(table, first, second, folder / f"heatmap-{first}-{second}.png", batch.name))
     return figures

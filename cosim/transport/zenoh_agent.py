@@ -118,7 +118,9 @@ class _AgentLoop:
         except _Stopped as stop:
             if stop.reason == COMPLETED:
                 return self.tick
-            raise RunFault(f"agent {self.me}: run stopped by the orchestrator at tick {self.tick}: {stop.reason}") from None
+            raise RunFault(
+                f"agent {self.me}: run stopped by the orchestrator at tick {self.tick}: {stop.reason}"
+            ) from None
 
     def _await_start(self, timeout: float) -> None:
         neighbours = sorted(set(self.agent.in_neighbours) | set(self.agent.out_neighbours))
@@ -149,7 +151,9 @@ class _AgentLoop:
         while missing := self.inbox.missing(tick):
             self.status = AgentStatus(tick, Phase.MESSAGES, missing)
             if not self._handle_next(deadline):
-                raise RunFault(f"agent {self.me}: no message from {', '.join(missing)} for tick {tick} within {timeout} s")
+                raise RunFault(
+                    f"agent {self.me}: no message from {', '.join(missing)} for tick {tick} within {timeout} s"
+                )
         self.status = AgentStatus(tick, Phase.STEPPING)
         result = self.agent.step(tick, self.inbox.take(tick))
         self.record.put(frames.pack(tick, result))

@@ -7,8 +7,9 @@ every agent is both alive and ready, so no clock or edge message is sent into th
 
 While a tick is out, liveliness tells a dead agent at once (its session's links close) and the
 deadline tells a live but silent one. Its neighbours, waiting for its message, are silent too:
-a status query then tells the stuck agent from those only waiting for it. Either way the other agents are sent stop with the reason
-so they exit, and the fault is raised naming the agent and the tick.
+a status query then tells the stuck agent from those only waiting for it. Either way the other
+agents are sent stop with the reason so they exit, and the fault is raised naming the agent and
+the tick.
 """
 
 from __future__ import annotations

@@ -10,6 +10,7 @@ told to connect to.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -83,6 +84,7 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
 
 
 _logging_started = False
+_RUST_SOURCE_LOCATION = re.compile(r"\s+at /\S+\.rs:\d+\.?")  # zenoh's errors end in its source paths
 
 
 def quiet_zenoh_logs() -> None:
@@ -100,9 +102,10 @@ def open_session(settings: ZenohSettings) -> Iterator[zenoh.Session]:
     try:
         session = zenoh.open(build_config(settings))
     except zenoh.ZError as error:
+        cause = _RUST_SOURCE_LOCATION.sub("", str(error))
         raise RunFault(
             f"cannot open a zenoh {settings.mode} session (listen {settings.listen}, "
-            f"connect {settings.connect}): {error}"
+            f"connect {settings.connect}): {cause}"
         ) from None
     with session:
         yield session
