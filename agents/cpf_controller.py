@@ -47,6 +47,7 @@ class CPFController:
         self._true_current = np.asarray(true_current, dtype=float)
         self._true_phi_u = np.asarray(true_phi_u, dtype=float)
         self._held: tuple[np.ndarray, np.ndarray, list[float], CPFEvaluation] | None = None
+        self._M = law.model.M
 
     def message(self) -> np.ndarray:
         return np.array([self.law.xi(self.c)])
@@ -70,7 +71,7 @@ class CPFController:
     def _record(self, ev: CPFEvaluation) -> dict[str, float | np.ndarray]:
         c, gains = self.c, self.law.gains
         V3 = lyapunov_V3(
-            ev.z1, ev.z2, self.law.model.M,
+            ev.z1, ev.z2, self._M,
             self._true_current - c[2:4], self._true_phi_u - c[4:8],
             gains.Sigma, gains.Gamma,
         )

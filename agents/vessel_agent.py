@@ -51,6 +51,7 @@ class VesselAgent:
         self.start_time = start_time
         self.layout = RecordLayout(record_fields(law.record_fields, self.in_neighbours, law.message_size))
         self._outputs = np.array(plant.outputs(), dtype=float)
+        self._held_inputs = np.zeros(len(VESSEL_INPUTS))
 
     def time_of(self, tick: int) -> float:
         # Multiplying (not accumulating) keeps every tick's time exact and transport-independent.
@@ -67,10 +68,15 @@ class VesselAgent:
         record["tau"] = tau
         record.update(law_record)
         record.update({received_field(s): m for s, m in zip(self.in_neighbours, received)})
-        if tick < self.final_tick:
-            self._outputs[:] = self.plant.step(t, self.step_size, tau)
-            self.law.advance(self.step_size)
+        self._held_inputs = np.array(tau, dtype=float)
         return self.layout.encode(record)
+
+    def advance(self, tick: int) -> None:
+        """Step plant and law over [t_k, t_k+1] with the inputs of tick k held; the last tick is
+        only recorded."""
+        if tick < self.final_tick:
+            self._outputs[:] = self.plant.step(self.time_of(tick), self.step_size, self._held_inputs)
+            self.law.advance(self.step_size)
 
     def close(self) -> None:
         self.plant.close()

@@ -55,8 +55,9 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=8)
     parser.add_argument("--duration", type=float, default=30.0, help="simulated seconds per case")
     args = parser.parse_args()
-    print(f"batch of {args.cases} paper-like cases, {args.duration:g} s simulated each, "
-          f"{os.cpu_count()} cores on this machine")
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"batch of {args.cases} paper-like cases, {args.duration:g} s simulated each; "
+          f"{os.cpu_count()} cores, load average {load} before the runs")
     rates = {}
     with tempfile.TemporaryDirectory(prefix="cosim-batch-bench-") as scratch:
         folder = Path(scratch)

@@ -69,6 +69,9 @@ class BareAgent:
     def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
         return _WORD.pack(len(inbox))
 
+    def advance(self, tick: int) -> None:
+        """No plant to step."""
+
 
 def _agent_process(agent: BareAgent, run_id: str, settings: ZenohSettings) -> None:
     run_agent(agent, RunKeys(settings.prefix, run_id), settings, start_timeout=60.0, tick_timeout=60.0)

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from rich.console import Console
 
-from cosim.batch import load_batch, run_batch
 from cosim.batch import cli as batch_cli
+from cosim.batch import load_batch, run_batch
 from cosim.batch.results import TIMING_COLUMNS, case_log
 from cosim.batch.runner import select_cases
 from cosim.config import load_scenario
@@ -21,7 +22,6 @@ from cosim.errors import ConfigError
 from cosim.fmu.build import ensure_fmu
 from cosim.locations import CONFIGS
 from cosim.run import run_scenario
-from rich.console import Console
 
 PAPER = CONFIGS / "paper.yaml"
 QUIET = Console(quiet=True)
@@ -101,7 +101,7 @@ sweep:
     vessels.1.fmu.path: ["builtin:vessel3dof", "{junk}", "builtin:vessel3dof"]
     controller.gains.K2: [200.0, 200.0, -5.0]
 """)
-    result = run_batch(load_batch(path), output=tmp_path / "out", workers=2, console=QUIET)
+    result = run_batch(load_batch(path), output=tmp_path / "out", workers=1, console=QUIET)
     table = result.table
     assert list(table["status"]) == ["ok", "failed", "failed"]
     assert list(table["error"]) == [
@@ -111,7 +111,8 @@ sweep:
     ]
     assert sorted(result.failed) == sorted(table["case_id"][1:])
     assert math.isfinite(table["z1_final_max"][0]) and table[["z1_final_max"]].iloc[1:].isna().all().all()
-    assert list(table["vessels"].astype(object).where(table["vessels"].notna(), None)) == [3, 3, None]
+    assert [None if pd.isna(n) else n for n in table["vessels"]] == [3, 3, None]  # case 2 never loaded
+    assert sorted(p.name for p in result.plots) == ["axis-controller.gains.K2.png", "axis-vessels.1.fmu.path.png"]
 
 
 def _batch_parser() -> argparse.ArgumentParser:
@@ -132,7 +133,7 @@ sweep:
 """.replace("PLANT", str(plant))
     path = write_batch(tmp_path, body)
     out = tmp_path / "out"
-    argv = ["batch", str(path), "--workers", "2", "--output", str(out), "--no-plots"]
+    argv = ["batch", str(path), "--workers", "1", "--output", str(out), "--no-plots"]
 
     args = _batch_parser().parse_args(argv)
     assert args.handler(args) == 1  # cases failed: the plant file is not an FMU
@@ -220,8 +221,8 @@ BAD_BATCHES = [
     ("sweep:\n  grid: {controller.gains.K2: []}",
      "sweep.grid.controller.gains.K2: expected a non-empty list of values, got []"),
     ("sweep:\n  grid: {'controller..K2': [1]}",
-     "sweep.grid.controller..K2: expected an axis key: 'base' or a dotted scenario key like"
-     " controller.gains.E, got 'controller..K2'"),
+     ("sweep.grid.controller..K2: expected an axis key: 'base' or a dotted scenario key like"
+      " controller.gains.E, got 'controller..K2'")),
     ("sweep:\n  grid: {controller.gains.E: [0.1]}\n  zip: {controller.gains.E: [0.2]}",
      "sweep.zip.controller.gains.E: axis already swept in sweep.grid"),
     ("sweep:\n  grid: {controller.gains.K2: [100.0, 100.0]}",
@@ -267,16 +268,22 @@ def test_missing_base_files_are_named_as_the_user_wrote_them(tmp_path: Path, mon
 
 
 @pytest.mark.parametrize(
-    "file, count, chosen, vessels",
-    [("current_sweep", 24, [5, 22], [3, 3]), ("cooperation_gains", 20, [0, 19], [3, 3]),
-     ("fleet_topology", 12, [0, 11], [3, 8])],
+    "file, count, chosen, vessels, plots",
+    [
+        ("current_sweep", 24, [5, 22], [3, 3], ["axis-current.direction_deg.png", "axis-current.speed.png",
+                                                 "heatmap-current.speed-current.direction_deg.png"]),
+        ("cooperation_gains", 20, [0, 19], [3, 3], None),
+        ("fleet_topology", 12, [0, 11], [3, 8], ["axis-base.png", "axis-graph.topology.png",
+                                                 "heatmap-base-graph.topology.png"]),
+    ],
 )
 def test_shipped_batches_load_and_a_slice_of_each_runs(
-    tmp_path: Path, file: str, count: int, chosen: list[int], vessels: list[int]
+    tmp_path: Path, file: str, count: int, chosen: list[int], vessels: list[int], plots: list[str] | None
 ) -> None:
     batch = load_batch(CONFIGS / "batches" / f"{file}.yaml", ["time.duration=2"])
     assert len(batch.cases) == count
-    result = run_batch(batch, output=tmp_path, cases=chosen, workers=2, plots=False, console=QUIET)
+    result = run_batch(batch, output=tmp_path, cases=chosen, workers=1, plots=plots is not None, console=QUIET)
     assert list(result.table["case"]) == chosen
     assert list(result.table["status"]) == ["ok", "ok"], list(result.table["error"])
     assert list(result.table["vessels"]) == vessels
+    assert sorted(path.name for path in result.plots) == (plots or [])

@@ -99,7 +99,8 @@ def test_log_time_is_simulation_time_in_nanoseconds(run_file):
         if "t" in decoded:  # step records and edge messages
             expected = round(decoded["t"] * 1e9)
         else:  # Foxglove messages carry the time as {sec, nsec}
-            stamp = decoded["timestamp"] if "timestamp" in decoded else decoded["entities"][0]["timestamp"]
+            stamped = decoded["transforms"][0] if "transforms" in decoded else decoded
+            stamp = stamped["timestamp"] if "timestamp" in stamped else stamped["entities"][0]["timestamp"]
             expected = stamp["sec"] * 1_000_000_000 + stamp["nsec"]
         assert message.log_time == message.publish_time == expected, channel.topic
     last_step = round(synthetic.step_time(STEPS - 1) * 1e9)
@@ -110,7 +111,7 @@ def test_log_time_is_simulation_time_in_nanoseconds(run_file):
 
 
 EXPECTED_SCHEMAS = {
-    "/tf": "foxglove.FrameTransform",
+    "/tf": "foxglove.FrameTransforms",
     "/scene/vessels": "foxglove.SceneUpdate",
     "/scene/paths": "foxglove.SceneUpdate",
     "/run/events": "foxglove.Log",
@@ -165,7 +166,7 @@ def test_transforms_move_hulls_locked_to_each_vessel_frame(run_file):
     transforms, scenes = {}, []
     for _, channel, message, decoded in raw_messages(run_file):
         if channel.topic == "/tf" and message.log_time == log_time:
-            transforms[decoded["child_frame_id"]] = decoded
+            transforms.update({item["child_frame_id"]: item for item in decoded["transforms"]})
         if channel.topic == "/scene/vessels":
             scenes.append(decoded)
     assert len(transforms) == 3 and len(scenes) == 1  # hulls written once, moved by /tf

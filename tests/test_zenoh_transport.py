@@ -261,8 +261,10 @@ def test_a_failing_log_stops_the_agents_with_its_reason():
     outcomes, error = run_pair_in_threads(25, on_records)
     assert isinstance(error, OSError)
     for vessel in PAIR.vessels:
+        # Tick 4 was already out when tick 3's log failed (logging overlaps the next tick), so
+        # the agents stepped it and were waiting for tick 5.
         assert str(outcomes[vessel]) == (
-            f"agent {vessel}: run stopped by the orchestrator at tick 4: orchestrator failed: OSError('disk full')"
+            f"agent {vessel}: run stopped by the orchestrator at tick 5: orchestrator failed: OSError('disk full')"
         )
 
 

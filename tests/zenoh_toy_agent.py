@@ -83,6 +83,9 @@ class ConsensusAgent:
         self.x = self.x + self.gain * pull
         return _STATE.pack(self.x)
 
+    def advance(self, tick: int) -> None:
+        """Consensus has no plant: its whole update happens in step."""
+
 
 def decode_record(record: bytes) -> float:
     return _STATE.unpack(record)[0]
@@ -92,9 +95,10 @@ def step_in_process(consensus: Consensus, ticks: int) -> list[list[bytes]]:
     """The reference: the same agents stepped by a plain loop, records per tick in vessel order."""
     agents = [consensus.agent(v) for v in consensus.vessels]
     history = []
+    sent = {agent.vessel_id: agent.message(0) for agent in agents}
     for tick in range(ticks):
-        sent = {agent.vessel_id: agent.message(tick) for agent in agents}
         history.append([agent.step(tick, {j: sent[j] for j in agent.in_neighbours}) for agent in agents])
+        sent = {agent.vessel_id: agent.message(tick + 1) for agent in agents}
     return history
 
 

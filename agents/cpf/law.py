@@ -181,20 +181,19 @@ class CPFLaw:
         K2u, K2v, K2r = self._K2
         m_u, m_v, I_r = self._m
         v_d = self.v_d
-        gamma, gamma_dot, a, b = c[0], c[1], c[2], c[3]
-        ph0, ph1, ph2, ph3 = c[4], c[5], c[6], c[7]
+        gamma, gamma_dot, a, b, ph0, ph1, ph2, ph3 = c.tolist() if isinstance(c, np.ndarray) else c
         eta_d, d1, d2 = self.path.evaluate(gamma)
-        x, y, psi = float(eta[0]), float(eta[1]), float(eta[2])
-        u, v, r = float(nu_r[0]), float(nu_r[1]), float(nu_r[2])
+        (xd, yd, psid), (d1x, d1y, d1p), (d2x, d2y, d2p) = eta_d.tolist(), d1.tolist(), d2.tolist()
+        x, y, psi = eta.tolist() if isinstance(eta, np.ndarray) else eta
+        u, v, r = nu_r.tolist() if isinstance(nu_r, np.ndarray) else nu_r
         cs, sn = math.cos(psi), math.sin(psi)
 
-        def Jt(w0: float, w1: float, w2: float) -> tuple[float, float, float]:
-            return cs * w0 + sn * w1, -sn * w0 + cs * w1, w2
-
-        # z1 = J^T (eta - eta_d), heading difference wrapped.
-        z1 = Jt(x - eta_d[0], y - eta_d[1], wrap_angle(psi - eta_d[2]))
+        # z1 = J^T (eta - eta_d), heading difference wrapped (J^T w = (c w0 + s w1, -s w0 + c w1, w2)).
+        ex, ey = x - xd, y - yd
+        z1 = (cs * ex + sn * ey, -sn * ex + cs * ey, wrap_angle(psi - psid))
         # drift = J^T (nu_c_hat - eta_d' v_d); alpha = -drift - K1 z1; z2 = nu_r - alpha.
-        drift = Jt(a - d1[0] * v_d, b - d1[1] * v_d, -d1[2] * v_d)
+        wx, wy = a - d1x * v_d, b - d1y * v_d
+        drift = (cs * wx + sn * wy, -sn * wx + cs * wy, -d1p * v_d)
         alpha = (-drift[0] - K1u * z1[0], -drift[1] - K1v * z1[1], -drift[2] - K1r * z1[2])
         z2 = (u - alpha[0], v - alpha[1], r - alpha[2])
         Mz2 = (m_u * z2[0], m_v * z2[1], I_r * z2[2])
@@ -208,19 +207,17 @@ class CPFLaw:
         G0, G1, G2, G3 = self._Gamma
         phi_hat_dot = (G0 * pi[0], G1 * pi[1], G2 * pi[2], G3 * pi[3])
         # sigma = -K1 (nu_r - r S z1 + J^T nu_c_hat) + r S drift - J^T nu_c_hat_dot, S w = (-w1, w0, 0).
-        Jt_hat = Jt(a, b, 0.0)
-        Jt_hat_dot = Jt(nu_c_hat_dot[0], nu_c_hat_dot[1], 0.0)
+        na, nb = nu_c_hat_dot
         sigma = (
-            -K1u * (u + r * z1[1] + Jt_hat[0]) - r * drift[1] - Jt_hat_dot[0],
-            -K1v * (v - r * z1[0] + Jt_hat[1]) + r * drift[0] - Jt_hat_dot[1],
+            -K1u * (u + r * z1[1] + cs * a + sn * b) - r * drift[1] - (cs * na + sn * nb),
+            -K1v * (v - r * z1[0] - sn * a + cs * b) + r * drift[0] - (-sn * na + cs * nb),
             -K1r * r,
         )
         # alpha^gamma = K1 J^T eta_d' + J^T eta_d'' v_d.
-        Jt_d1, Jt_d2 = Jt(d1[0], d1[1], d1[2]), Jt(d2[0], d2[1], d2[2])
         alpha_g = (
-            K1u * Jt_d1[0] + Jt_d2[0] * v_d,
-            K1v * Jt_d1[1] + Jt_d2[1] * v_d,
-            K1r * Jt_d1[2] + Jt_d2[2] * v_d,
+            K1u * (cs * d1x + sn * d1y) + (cs * d2x + sn * d2y) * v_d,
+            K1v * (-sn * d1x + cs * d1y) + (-sn * d2x + cs * d2y) * v_d,
+            K1r * d1p + d2p * v_d,
         )
         # tau = -z1 - K2 z2 + C nu_r - Phi_k phi_k - Phi_u phi_hat + M (sigma + alpha^gamma v_d).
         X_u, N_r = self._phi_k
@@ -231,7 +228,7 @@ class CPFLaw:
         )
         # mu = -(eta_d')^T J z1 - (alpha^gamma)^T M z2.
         J_z1 = (cs * z1[0] - sn * z1[1], sn * z1[0] + cs * z1[1], z1[2])
-        mu = -(d1[0] * J_z1[0] + d1[1] * J_z1[1] + d1[2] * J_z1[2]) - (
+        mu = -(d1x * J_z1[0] + d1y * J_z1[1] + d1p * J_z1[2]) - (
             alpha_g[0] * Mz2[0] + alpha_g[1] * Mz2[1] + alpha_g[2] * Mz2[2]
         )
 
@@ -294,12 +291,16 @@ def lyapunov_V3(
     + 1/2 phi_tilde' Gamma^-1 phi_tilde, the path-following Lyapunov function of one vessel.
 
     nu_c_tilde = nu_c - nu_c_hat has 2 components; Sigma^+ inverts Sigma's first two entries.
+    Plain floats: it is logged for every vessel at every tick.
     """
-    return 0.5 * float(
-        z1 @ z1 + z2 @ (M @ z2)
-        + np.sum(np.asarray(nu_c_tilde) ** 2 / np.asarray(Sigma)[:2])
-        + np.sum(np.asarray(phi_tilde) ** 2 / np.asarray(Gamma))
+    z1, z2, nu_c_tilde, phi_tilde, Sigma, Gamma = (
+        np.asarray(a, dtype=float).tolist() for a in (z1, z2, nu_c_tilde, phi_tilde, Sigma, Gamma)
     )
+    rows = np.asarray(M, dtype=float).tolist()
+    kinetic = sum(z2[i] * sum(m * z for m, z in zip(rows[i], z2)) for i in range(3))
+    current = sum(n * n / s for n, s in zip(nu_c_tilde, Sigma[:2]))
+    damping = sum(p * p / g for p, g in zip(phi_tilde, Gamma))
+    return 0.5 * (sum(z * z for z in z1) + kinetic + current + damping)
 
 
 def cooperation_error(xi: np.ndarray, G: np.ndarray) -> np.ndarray:

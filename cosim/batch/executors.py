@@ -17,8 +17,9 @@ from cosim.errors import RunFault
 
 DASK_CONNECT_TIMEOUT = "10s"
 WORKER_DIED = (
-    "the worker process died while running this case (e.g. a crash inside an FMU);"
-    " the cases running beside it are marked too: re-run the batch to retry them"
+    "the worker process died while running this case (a crash inside an FMU, or a script"
+    " calling run_batch without an `if __name__ == \"__main__\":` guard); the cases running"
+    " beside it are marked too: re-run the batch to retry them"
 )
 
 

@@ -26,7 +26,6 @@ from cosim.errors import ConfigError
 
 @dataclass(frozen=True)
 class Batch:
-    source: Path
     spec: BatchSpec
     cases: tuple[Case, ...]
 
@@ -77,7 +76,7 @@ def load_batch(path: str | Path, overrides: Sequence[str] = ()) -> Batch:
             )
         first_index[identity] = index
         cases.append(Case(index, identity, point, files[base], case_overrides))
-    return Batch(Path(path), spec, tuple(cases))
+    return Batch(spec, tuple(cases))
 
 
 def _read_spec(path: Path, label: str) -> BatchSpec:

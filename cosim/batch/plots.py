@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from matplotlib import colormaps
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm, Normalize
@@ -37,6 +38,7 @@ NEVER = "time_to_converge"
 MAX_LINES = 8
 LOG_SPAN = 100.0  # a positive metric spanning more than this ratio is drawn on a log scale
 _DPI = 120
+_HEAT = colormaps["viridis"].with_extremes(bad="0.85")  # grey: no value (failed, never, not run)
 
 
 def _save(figure: Figure, out: Path) -> Path:
@@ -79,17 +81,19 @@ def _never_converged(table: pd.DataFrame, metric: str) -> pd.Series:
     return (table["status"] == OK) & table[metric].isna()
 
 
-def _scale(ax: Axes, values: pd.Series) -> None:
+def _wide(values: pd.Series) -> bool:
+    """Positive values over more than LOG_SPAN: a log scale shows them better."""
     finite = values[np.isfinite(values)]
-    if len(finite) and (finite > 0).all() and finite.max() / finite.min() > LOG_SPAN:
-        ax.set_yscale("log")
+    return bool(len(finite)) and bool((finite > 0).all()) and finite.max() / finite.min() > LOG_SPAN
 
 
 def _group_label(others: Sequence[str], key: tuple) -> str:
     return ", ".join(f"{axis.rsplit('.', 1)[-1]}={value}" for axis, value in zip(others, key))
 
 
-def _axis_panel(ax: Axes, table: pd.DataFrame, axis: str, others: list[str], metric: str, connect: bool) -> None:
+def _axis_panel(
+    ax: Axes, table: pd.DataFrame, axis: str, others: list[str], metric: str, connect: bool, log_x: bool
+) -> None:
     x, labels = _positions(table, axis)
     y = table[metric].astype(float)
     never = _never_converged(table, metric)
@@ -115,22 +119,29 @@ def _axis_panel(ax: Axes, table: pd.DataFrame, axis: str, others: list[str], met
                 transform=ax.get_xaxis_transform(), label="run failed")
     if labels is not None:
         ax.set_xticks(range(len(labels)), list(labels.values()), rotation=20, ha="right")
-    _scale(ax, y)
+    if _wide(y):
+        ax.set_yscale("log")
+    if labels is None and (log_x or _wide(x)):
+        ax.set_xscale("log")
     ax.set_xlabel(axis)
     ax.set_ylabel(METRICS[metric])
     ax.grid(True, alpha=0.3)
 
 
-def plot_axis(table: pd.DataFrame, others: list[str], axis: str, out: Path, title: str, connect: bool = True) -> Path:
+def plot_axis(
+    table: pd.DataFrame, others: list[str], axis: str, out: Path, title: str,
+    connect: bool = True, log_x: bool = False,
+) -> Path:
     """Key metrics against `axis`, one line per combination of the `others` axes' values
-    (points only, unless `connect`: random draws of several axes make no line)."""
+    (points only, unless `connect`: random draws of several axes make no line); a log x
+    axis when `log_x` (log-uniform draws) or when the values span decades."""
     metrics = [m for m in METRICS if m in table.columns]
     columns = 3
     rows = math.ceil(len(metrics) / columns)
     figure = Figure(figsize=(5 * columns, 3.6 * rows), layout="constrained")
     panels = figure.subplots(rows, columns, squeeze=False).ravel()
     for ax, metric in zip(panels, metrics):
-        _axis_panel(ax, table, axis, others, metric, connect)
+        _axis_panel(ax, table, axis, others, metric, connect, log_x)
     for ax in panels[len(metrics):]:
         ax.set_visible(False)
     handles, names = panels[0].get_legend_handles_labels()
@@ -184,8 +195,7 @@ def plot_heatmaps(table: pd.DataFrame, rows_axis: str, columns_axis: str, out: P
             status[i, j] = row["status"]
             never[i, j] = metric == NEVER and row["status"] == OK and not np.isfinite(row[metric])
         norm = _norm(grid[np.isfinite(grid)])
-        image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap="viridis", norm=norm)
-        image.cmap.set_bad("0.85")
+        image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=_HEAT, norm=norm)
         for (i, j), value in np.ndenumerate(grid):
             dark = np.isfinite(value) and norm(value) < 0.6
             text = _cell_text(value, status[i, j], never[i, j])
@@ -217,8 +227,11 @@ def plot_batch(table: pd.DataFrame, batch: Batch, folder: Path) -> list[Path]:
     for axis in batch.axes:
         block = next(block for block in blocks if axis in block)
         others = [other for other in batch.axes if other not in block]
-        drawn = sweep.random is not None and axis in sweep.random.axes
-        figures.append(plot_axis(table, others, axis, folder / f"axis-{axis}.png", batch.name, connect=not drawn))
+        drawn = sweep.random.axes.get(axis) if sweep.random is not None else None
+        figures.append(plot_axis(
+            table, others, axis, folder / f"axis-{axis}.png", batch.name,
+            connect=drawn is None, log_x=drawn is not None and drawn.loguniform is not None,
+        ))
     if sweep.grid is not None and len(sweep.grid) == 2 and sweep.zip is None and sweep.random is None:
         first, second = sweep.grid
         figures.append(plot_heatmaps(table, first, second, folder / f"heatmap-{first}-{second}.png", batch.name))

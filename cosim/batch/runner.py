@@ -10,12 +10,25 @@ from pathlib import Path
 
 import pandas as pd
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from cosim.batch.cases import Case
 from cosim.batch.executors import run_on_dask, run_on_pool
 from cosim.batch.loading import Batch
-from cosim.batch.results import case_log, read_record, results_table, write_record, write_table
+from cosim.batch.results import (
+    case_log,
+    read_record,
+    results_table,
+    write_record,
+    write_table,
+)
 from cosim.batch.worker import OK, CaseOutcome, CaseTask
 from cosim.errors import ConfigError
 
@@ -25,9 +38,9 @@ class BatchResult:
     output: Path
     table: pd.DataFrame  # every case of the batch that has a record, in case order
     table_files: tuple[Path, Path]  # results.csv, results.parquet
-    ran: list[str] = field(default_factory=list)  # case ids run this time
-    skipped: list[str] = field(default_factory=list)  # case ids finished ok before
-    failed: list[str] = field(default_factory=list)  # case ids that failed this time
+    ran: list[str]  # case ids run this time, in the order they finished
+    skipped: list[str]  # case ids that had finished ok before
+    failed: list[str]  # case ids run this time that failed
     plots: list[Path] = field(default_factory=list)
 
 
@@ -67,7 +80,10 @@ def run_batch(
 ) -> BatchResult:
     """Run the cases of `batch` (all, or the indices `cases`) that have no successful record
     yet: on a spawned process pool of `workers` processes (default: the batch's `workers`,
-    else every core), or on the Dask cluster whose scheduler is at `scheduler`."""
+    else every core), or on the Dask cluster whose scheduler is at `scheduler`.
+
+    Worker processes are spawned, so a script calling this needs the usual
+    ``if __name__ == "__main__":`` guard (each worker imports the script's module)."""
     console = console or Console(stderr=True)
     output = Path(output) if output is not None else batch.default_output()
     chosen = list(batch.cases) if cases is None else [batch.cases[i] for i in cases]
@@ -76,30 +92,34 @@ def run_batch(
         record = read_record(output, case.case_id)
         if record is not None:
             outcomes[case.case_id] = record
-    result = BatchResult(output, pd.DataFrame(), (output, output))
-    todo: list[Case] = []
-    for case in chosen:
-        if case.case_id in outcomes and outcomes[case.case_id].status == OK:
-            result.skipped.append(case.case_id)
-            console.print(f"[dim]case {case.index} ({case.case_id}) skipped: finished before[/]")
-        else:
-            todo.append(case)
+    skipped = [case for case in chosen if case.case_id in outcomes and outcomes[case.case_id].status == OK]
+    for case in skipped:
+        console.print(f"[dim]case {case.index} ({case.case_id}) skipped: finished before[/]")
+    done_ids = {case.case_id for case in skipped}
+    todo = [case for case in chosen if case.case_id not in done_ids]
+    ran: list[str] = []
     if todo:
-        _run_cases(batch, todo, output, outcomes, result, console,
-                   scheduler=scheduler, workers=min(workers or default_workers(batch), len(todo)))
-    result.table = results_table(batch.cases, batch.axes, outcomes)
-    result.table_files = write_table(result.table, output)
+        runs = min(workers or default_workers(batch), len(todo))
+        ran = _run_cases(batch, todo, output, outcomes, console, scheduler=scheduler, workers=runs)
+    table = results_table(batch.cases, batch.axes, outcomes)
+    result = BatchResult(
+        output, table, write_table(table, output), ran=ran,
+        skipped=[case.case_id for case in skipped],
+        failed=[case_id for case_id in ran if outcomes[case_id].status != OK],
+    )
     if plots:
         from cosim.batch.plots import plot_batch
 
-        result.plots = plot_batch(result.table, batch, output / "plots")
+        result.plots = plot_batch(table, batch, output / "plots")
     return result
 
 
 def _run_cases(
     batch: Batch, todo: list[Case], output: Path, outcomes: dict[str, CaseOutcome],
-    result: BatchResult, console: Console, *, scheduler: str | None, workers: int,
-) -> None:
+    console: Console, *, scheduler: str | None, workers: int,
+) -> list[str]:
+    """Run `todo`, recording each outcome (in `outcomes` and on disk) as it arrives; the ids
+    of the cases run, in the order they finished."""
     by_id = {case.case_id: case for case in todo}
     tasks = [
         CaseTask(case.case_id, str(case.scenario_file), case.overrides, str(case_log(output, case.case_id).absolute()))
@@ -113,15 +133,18 @@ def _run_cases(
         TextColumn("{task.fields[failures]} failed"), TimeElapsedColumn(), TimeRemainingColumn(),
         console=console,
     )
+    ran: list[str] = []
+    failures = 0
     with progress, closing(stream):
         bar = progress.add_task("cases", total=len(todo), failures=0)
         for outcome in stream:
             case = by_id[outcome.case_id]
             write_record(output, case, outcome)
             outcomes[case.case_id] = outcome
-            result.ran.append(case.case_id)
+            ran.append(case.case_id)
             if outcome.status != OK:
-                result.failed.append(case.case_id)
+                failures += 1
                 progress.console.print(f"[red]case {case.index} ({case.case_id}) failed:[/] {outcome.error}")
             write_table(results_table(batch.cases, batch.axes, outcomes), output)
-            progress.update(bar, advance=1, failures=len(result.failed))
+            progress.update(bar, advance=1, failures=failures)
+    return ran

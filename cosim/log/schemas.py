@@ -15,6 +15,7 @@ from typing import Any
 Schema = dict[str, Any]
 
 FRAME_TRANSFORM_NAME = "foxglove.FrameTransform"
+FRAME_TRANSFORMS_NAME = "foxglove.FrameTransforms"
 SCENE_UPDATE_NAME = "foxglove.SceneUpdate"
 LOG_NAME = "foxglove.Log"
 VESSEL_RECORD_NAME = "cosim.VesselRecord"
@@ -149,6 +150,12 @@ FRAME_TRANSFORM: Schema = _object(
         "translation": _xyz("foxglove.Vector3", "Translation component of the transform"),
         "rotation": _quaternion("Rotation component of the transform"),
     },
+)
+
+FRAME_TRANSFORMS: Schema = _object(
+    FRAME_TRANSFORMS_NAME,
+    "An array of FrameTransform messages: every vessel's pose of one step in one message",
+    {"transforms": _array("Array of transforms", FRAME_TRANSFORM)},
 )
 
 SCENE_UPDATE: Schema = _object(

@@ -242,7 +242,7 @@ class RunLogWriter:
             )
             for index, vessel_id in enumerate(self._vessel_ids)
         ]
-        self._tf_channel = register(topics.TF_TOPIC, JSON, self._schema(schemas.FRAME_TRANSFORM))
+        self._tf_channel = register(topics.TF_TOPIC, JSON, self._schema(schemas.FRAME_TRANSFORMS))
         scene_schema = self._schema(schemas.SCENE_UPDATE)
         hulls_channel = register(topics.SCENE_VESSELS_TOPIC, JSON, scene_schema)
         paths_channel = register(topics.SCENE_PATHS_TOPIC, JSON, scene_schema)
@@ -284,8 +284,8 @@ class RunLogWriter:
         fleet: Record,
         edge_messages: Sequence[tuple[str, str, int, Value]] = (),
     ) -> None:
-        """Log one lockstep step, in a fixed order: per vessel its record and its transform,
-        the fleet record, then the edge messages in edge order."""
+        """Log one lockstep step, in a fixed order: per vessel its record, every vessel's
+        transform in one message, the fleet record, then the edge messages in edge order."""
         self._busy = True
         try:
             self._write_step(int(tick), float(t), vessels, fleet, edge_messages)
@@ -314,6 +314,7 @@ class RunLogWriter:
 
         # Encode the whole step before adding any of it, so a bad record leaves no half step.
         payloads: list[tuple[int, bytes]] = []
+        transforms = []
         for vessel in self._vessels:
             values = vessels.get(vessel.vessel_id)
             if values is None:
@@ -321,8 +322,8 @@ class RunLogWriter:
             record = self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t)
             x, y, psi = record["x"], record["y"], record["psi"]
             payloads.append((vessel.record_channel, _to_json(record)))
-            transform = foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, x, y, psi)
-            payloads.append((self._tf_channel, _to_json(transform)))
+            transforms.append(foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, x, y, psi))
+        payloads.append((self._tf_channel, _to_json({"transforms": transforms})))
         payloads.append((self._fleet_channel, _to_json(self._record("fleet", self._fleet_fields, fleet, tick, t))))
 
         edge_payloads = []

@@ -37,15 +37,23 @@ def run_inprocess(
     ticks: int,
     on_records: Callable[[int, dict[str, bytes]], None],
 ) -> None:
-    """Drive `ticks` lockstep ticks: every agent publishes, then every agent steps on what it got."""
+    """Drive `ticks` lockstep ticks; each agent sees the calls in the protocol's order."""
     bus = InProcessBus()
-    for tick in range(ticks):
+
+    def publish(tick: int) -> None:
         for agent in agents:
             frame = frames.pack(tick, agent.message(tick))
             for target in agent.out_neighbours:
                 bus.put(keys.edge(agent.vessel_id, target), frame)
+
+    publish(0)
+    for tick in range(ticks):
         records = {}
         for agent in agents:
             inbox = {source: bus.take(keys.edge(source, agent.vessel_id), tick) for source in agent.in_neighbours}
             records[agent.vessel_id] = agent.step(tick, inbox)
+        for agent in agents:
+            agent.advance(tick)
+        if tick + 1 < ticks:
+            publish(tick + 1)
         on_records(tick, records)

@@ -1,10 +1,16 @@
 """The lockstep step protocol, independent of any transport.
 
-Per tick k: the orchestrator releases clock k; every agent sends `message(k)` on each of its
-out-edges, waits for every in-neighbour's message of tick k, calls `step(k, inbox)` and sends
-the record it returns; the orchestrator collects every record of tick k, hands them to the log
-in vessel order, and only then releases clock k + 1. After the last tick it sends stop with a
-reason. Agents are sans-IO: they never see the transport, so one agent class runs unchanged
+Per tick k: every agent, once it holds every in-neighbour's message of tick k, calls
+`step(k, inbox)`; when the orchestrator's clock k comes it sends the record, then calls
+`advance(k)` (its plant's step over [t_k, t_k+1]) and sends `message(k + 1)` on each of its
+out-edges at once, so its neighbours can compute tick k + 1 before clock k + 1 comes. The orchestrator collects every
+record of tick k, releases clock k + 1, and hands tick k's records to the log in vessel order
+while the agents step their plants. Tick 0's messages go out on clock 0. After the last tick
+the orchestrator sends stop with a reason.
+
+Nothing depends on timing: each agent's calls come in the same order on every transport
+(message k, step k, advance k, message k + 1, ...), and the records of a tick are logged only
+once all of them are in. Agents are sans-IO: they never see the transport, so one agent class runs unchanged
 in-process and across machines, with bit-identical results.
 """
 
@@ -39,7 +45,11 @@ class StepAgent(Protocol):
         ...
 
     def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
-        """Given every in-neighbour's message of this tick: compute, step the plant, return the record."""
+        """Given every in-neighbour's message of this tick: compute, return the record."""
+        ...
+
+    def advance(self, tick: int) -> None:
+        """Finish tick `tick` after its record is out (step the plant): off the clock's critical path."""
         ...
 
 

@@ -109,11 +109,17 @@ class _AgentLoop:
         try:
             self._await_start(start_timeout)
             self.record.put(frames.pack(READY_TICK))
-            first = True
+            self._await_clock(0, start_timeout)
+            self._send_message(0)
             while True:
-                self._await_clock(self.tick, start_timeout if first else tick_timeout)
-                first = False
-                self._step(self.tick, tick_timeout)
+                record = self._compute(self.tick, tick_timeout)
+                # Lockstep: a tick's record leaves only on that tick's clock. Computing it first
+                # (the neighbours' messages are usually in before the clock) keeps the step's
+                # arithmetic off the clock's critical path; the result is the same either way.
+                self._await_clock(self.tick, tick_timeout)
+                self.record.put(frames.pack(self.tick, record))
+                self.agent.advance(self.tick)
+                self._send_message(self.tick + 1)
                 self.tick += 1
         except _Stopped as stop:
             if stop.reason == COMPLETED:
@@ -143,10 +149,13 @@ class _AgentLoop:
         if self.latest_clock > tick:
             raise RunFault(f"agent {self.me}: clock jumped to tick {self.latest_clock} while at tick {tick}")
 
-    def _step(self, tick: int, timeout: float) -> None:
+    def _send_message(self, tick: int) -> None:
         message = frames.pack(tick, self.agent.message(tick))
         for publisher in self.edges.values():
             publisher.put(message)
+
+    def _compute(self, tick: int, timeout: float) -> bytes:
+        """The record of tick `tick`, from every in-neighbour's message of that tick."""
         deadline = time.monotonic() + timeout
         while missing := self.inbox.missing(tick):
             self.status = AgentStatus(tick, Phase.MESSAGES, missing)
@@ -155,8 +164,7 @@ class _AgentLoop:
                     f"agent {self.me}: no message from {', '.join(missing)} for tick {tick} within {timeout} s"
                 )
         self.status = AgentStatus(tick, Phase.STEPPING)
-        result = self.agent.step(tick, self.inbox.take(tick))
-        self.record.put(frames.pack(tick, result))
+        return self.agent.step(tick, self.inbox.take(tick))
 
     def _handle_next(self, deadline: float) -> bool:
         """Handle one event; False once the deadline passed without any."""

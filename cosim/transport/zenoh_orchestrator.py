@@ -91,9 +91,13 @@ def run_orchestrator(
         loop = _Clock(vessels, keys, mailbox, clock, lambda: _ask_statuses(session, keys, vessels))
         try:
             loop.await_ready(start_timeout)
+            if ticks:
+                clock.put(frames.pack(0))
             for tick in range(ticks):
-                clock.put(frames.pack(tick))
-                on_records(tick, loop.collect(tick, deadline))
+                records = loop.collect(tick, deadline)
+                if tick + 1 < ticks:
+                    clock.put(frames.pack(tick + 1))  # the agents step while this tick is logged
+                on_records(tick, records)
         except BaseException as error:
             reason = str(error) if isinstance(error, RunFault) else f"orchestrator failed: {error!r}"
             culprits = error.culprits if isinstance(error, _AgentFault) else frozenset()
