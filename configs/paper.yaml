@@ -103,7 +103,8 @@ controller:
 # One process, agents exchanging messages in memory (bit-identical to Zenoh).
 transport:
   kind: inprocess
-  deadline: 10.0
+  deadline: 10.0                   # s: an agent silent this long over one tick is named
+  start_timeout: 60.0              # s: for every agent to come up (runs across machines)
   zenoh: {prefix: cosim, mode: peer, listen: [], connect: [], multicast_scouting: false}
 
 log:

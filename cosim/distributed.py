@@ -70,6 +70,7 @@ def drive_zenoh(scenario: Scenario, run_id: str, recorder: StepRecorder, setting
         ticks=scenario.steps + 1,
         on_records=recorder,
         deadline=scenario.transport.deadline,
+        start_timeout=scenario.transport.start_timeout,
     )
 
 

@@ -43,7 +43,11 @@ def agent_command(args: argparse.Namespace) -> int:
     settings = settings_for(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
     agent = build_agent(scenario, ids.index(args.vessel))
     try:
-        ticks = run_agent(agent, settings.run_keys(args.run_id), settings, tick_timeout=max(30.0, 3 * scenario.transport.deadline))
+        ticks = run_agent(
+            agent, settings.run_keys(args.run_id), settings,
+            start_timeout=scenario.transport.start_timeout,
+            tick_timeout=max(30.0, 3 * scenario.transport.deadline),
+        )
     finally:
         agent.close()
     console.print(f"agent {args.vessel}: {ticks} ticks")

@@ -17,6 +17,8 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+import pytest
+
 TEST_SUBNET = "10.213.7"  # a /24 that exists only inside the namespaces a lab creates
 _labs = itertools.count()
 
@@ -59,6 +61,16 @@ def netns_probe() -> str | None:
 
 def netns_available() -> bool:
     return netns_probe() is None
+
+
+def require_netns() -> None:
+    """Skip, saying why, where namespaces cannot be made; but fail in CI, which runs as root."""
+    reason = netns_probe()
+    if reason is None:
+        return
+    if os.environ.get("CI") and os.geteuid() == 0:
+        pytest.fail(f"CI runs as root, so the namespace tests must run: {reason}")
+    pytest.skip(reason)
 
 
 def run_in_netns(ns: str, argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:

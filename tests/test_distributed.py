@@ -19,7 +19,7 @@ import pytest
 from conftest import PAPER_SCENARIO
 from cosim.distributed import free_loopback_ports, tcp_endpoint
 from cosim.log.reader import RunLog, load_run
-from netns import netns_lab, netns_probe
+from netns import netns_lab, require_netns
 
 VESSELS = ("v1", "v2", "v3")
 
@@ -119,9 +119,9 @@ def test_one_process_per_vessel_over_zenoh_equals_in_process(paper_run: RunLog, 
 
 
 @pytest.mark.netns
-@pytest.mark.skipif(netns_probe() is not None, reason=f"no network namespaces: {netns_probe()}")
 def test_agents_in_other_network_namespaces_give_the_same_result(paper_run: RunLog, tmp_path: Path) -> None:
     """Orchestrator on one namespace host, the agents on two others, over a veth bridge."""
+    require_netns()
     log = tmp_path / "netns.mcap"
     with netns_lab(3) as lab:
         clock_host, host_a, host_b = lab.hosts
@@ -232,3 +232,34 @@ def test_agents_exit_by_themselves_when_the_orchestrator_dies(tmp_path: Path) ->
         assert "orchestrator" in errors.strip().splitlines()[-1], errors
     recovered = load_run(log)
     assert not recovered.complete and len(recovered.t) >= 100
+
+
+def test_router_orchestrator_with_client_agents_equals_in_process(paper_run: RunLog, tmp_path: Path) -> None:
+    """Where agents cannot reach each other: everything routed through the orchestrator."""
+    log = tmp_path / "routed.mcap"
+    (router_port,) = free_loopback_ports(1)
+    router = tcp_endpoint("127.0.0.1", router_port)
+    short = ["--set", "time.duration=20"]
+    orchestrator = subprocess.Popen(
+        cosim("orchestrate", str(PAPER_SCENARIO), *short, "--run-id", "routed", "--mode", "router",
+              "--listen", router, "--log", str(log), "--no-figures"),
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    agents = [
+        subprocess.Popen(
+            cosim("agent", str(PAPER_SCENARIO), *short, "--vessel", vessel, "--run-id", "routed",
+                  "--mode", "client", "--connect", router),
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )
+        for vessel in VESSELS
+    ]
+    try:
+        _, errors = orchestrator.communicate(timeout=120)
+        outcomes = [agent.communicate(timeout=30) for agent in agents]
+    finally:
+        end([orchestrator, *agents])
+    assert orchestrator.returncode == 0, errors
+    assert all(agent.returncode == 0 for agent in agents), outcomes
+    routed = load_run(log)
+    assert len(routed.t) == 201
+    assert_same_steps(routed, paper_run, steps=201)

@@ -7,11 +7,10 @@ The orchestrator is on one host, the agents on two others: every message crosses
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 
 import pytest
-from netns import TEST_SUBNET, namespaces, netns_lab, netns_probe
+from netns import TEST_SUBNET, namespaces, netns_lab, require_netns
 from zenoh_toy_agent import Consensus, step_in_process, toy_argv
 
 pytestmark = pytest.mark.netns
@@ -26,12 +25,7 @@ TICKS = 40
 
 @pytest.fixture(scope="module", autouse=True)
 def require_namespaces():
-    reason = netns_probe()
-    if reason is None:
-        return
-    if os.environ.get("CI") and os.geteuid() == 0:
-        pytest.fail(f"CI runs as root, so the namespace tests must run: {reason}")
-    pytest.skip(reason)
+    require_netns()
 
 
 def test_lab_is_removed_on_failure_and_leaves_the_host_namespace_alone():

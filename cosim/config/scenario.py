@@ -191,7 +191,8 @@ class ZenohSpec(StrictModel):
 
 class TransportSpec(StrictModel):
     kind: Literal["inprocess", "zenoh"] = "inprocess"
-    deadline: PositiveNumber = 10.0
+    deadline: PositiveNumber = 10.0  # s an agent may take over one tick before it is named silent
+    start_timeout: PositiveNumber = 60.0  # s for every agent to be up (agents started by hand)
     zenoh: ZenohSpec = Field(default_factory=ZenohSpec)
 
     @model_validator(mode="after")
