@@ -16,6 +16,7 @@ VERB_MODULES = [
     "cosim.run_cli",
     "cosim.distributed_cli",
     "cosim.config.cli",
+    "cosim.batch.cli",
     "cosim.fmu.cli",
 ]
 

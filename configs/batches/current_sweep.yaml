@@ -1,5 +1,5 @@
 # Where does cooperation break as the current grows? The paper's example (three vessels on
-# concentric circles, line graph) against currents of 0 to 2.5 m/s from four directions;
+# concentric circles, line graph) against currents of 0.25 to 2.5 m/s from four directions;
 # the paper's own current, (1, -1) m/s, is about 1.41 m/s at -45 degrees, and the path
 # speeds are 0.4 to 0.67 m/s, so most of this range is stronger than the vessels' pace.
 #
@@ -9,7 +9,7 @@
 # The plots include heat maps of speed x direction (final errors, convergence time, effort).
 
 name: current-sweep
-description: Paper's example (section 7) under currents of 0 to 2.5 m/s from four directions.
+description: Paper's example (section 7) under currents of 0.25 to 2.5 m/s from four directions.
 
 base: ../paper.yaml
 
@@ -18,7 +18,7 @@ set:
 
 sweep:
   grid:
-    current.speed: [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]          # m/s
+    current.speed: [0.25, 0.5, 1.0, 1.5, 2.0, 2.5]         # m/s (0 would be one case four times)
     current.direction_deg: [-135.0, -45.0, 45.0, 135.0]    # degrees
 
 output: "runs/batches/{name}"

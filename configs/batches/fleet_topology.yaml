@@ -4,9 +4,9 @@
 # (star: the first vessel is the hub). The results table's `vessels` column gives each
 # case's fleet size.
 #
-# The bases differ in more than size (paper and line5 follow concentric circles, ring8
-# parallel lines), so everything else that matters is set to one value for every case:
-# the current, the run length and the graph (`graph.edges: null` drops paper.yaml's
+# The bases differ in size alone (all three follow the paper's concentric circles, one
+# vessel per 10 m of radius), and everything else that matters is set to one value for every
+# case: the current, the run length and the graph (`graph.edges: null` drops paper.yaml's
 # explicit edges so that the topology axis applies).
 #
 #   cosim batch configs/batches/fleet_topology.yaml             # 12 cases
@@ -23,7 +23,7 @@ set:
 
 sweep:
   grid:
-    base: [../paper.yaml, ../line5.yaml, ../ring8.yaml]
+    base: [../paper.yaml, ../line5.yaml, ../circles8.yaml]
     graph.topology: [line, ring, star, complete]
 
 output: "runs/batches/{name}"
