@@ -79,11 +79,11 @@ class VesselParameters:
 
     @property
     def M(self) -> np.ndarray:
-        return np.diag((self.m_u, self.m_v, self.I_r))
+        return self.nominal().M
 
     @property
     def phi_k(self) -> np.ndarray:
-        return np.array((self.X_u, self.N_r))
+        return self.nominal().phi_k
 
     @property
     def phi_u(self) -> np.ndarray:
