@@ -28,6 +28,12 @@ def cosim(*args: str) -> list[str]:
     return [sys.executable, "-m", "cosim", *args]
 
 
+def scratch(tmp_path: Path) -> dict[str, str]:
+    """Environment whose temporary files (unpacked FMUs) land in the test's own folder, so
+    even a process the test kills leaves nothing behind elsewhere."""
+    return {**os.environ, "TMPDIR": str(tmp_path)}
+
+
 def assert_same_steps(run: RunLog, reference: RunLog, steps: int | None = None) -> None:
     """Every logged field of every step (the first `steps`, or all) bit for bit."""
     k = len(reference.t) if steps is None else steps
@@ -110,7 +116,7 @@ def test_one_process_per_vessel_over_zenoh_equals_in_process(paper_run: RunLog, 
     log = tmp_path / "zenoh.mcap"
     run = subprocess.run(
         cosim("run", str(PAPER_SCENARIO), "--transport", "zenoh", "--log", str(log), "--no-figures"),
-        capture_output=True, text=True, timeout=600,
+        capture_output=True, text=True, timeout=600, env=scratch(tmp_path),
     )
     assert run.returncode == 0, run.stderr
     zenoh_run = load_run(log)
@@ -130,14 +136,14 @@ def test_agents_in_other_network_namespaces_give_the_same_result(paper_run: RunL
             clock_host,
             cosim("orchestrate", str(PAPER_SCENARIO), "--run-id", "netns", "--listen", clock_endpoint,
                   "--log", str(log), "--no-figures"),
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
         )
         for vessel, host, port in (("v1", host_a, 7450), ("v2", host_b, 7451), ("v3", host_a, 7452)):
             lab.run(
                 host,
                 cosim("agent", str(PAPER_SCENARIO), "--vessel", vessel, "--run-id", "netns",
                       "--listen", host.endpoint(port), "--connect", clock_endpoint),
-                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
             )
         _, errors = orchestrator.communicate(timeout=600)
         assert orchestrator.returncode == 0, errors
@@ -151,7 +157,9 @@ def start_zenoh_run(log: Path, *overrides: str) -> subprocess.Popen:
     command = cosim("run", str(PAPER_SCENARIO), "--transport", "zenoh", "--log", str(log), "--no-figures")
     for override in overrides:
         command += ["--set", override]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(log.parent)
+    )
 
 
 def test_killed_agent_is_named_and_the_run_ends_cleanly(paper_run: RunLog, tmp_path: Path) -> None:
@@ -208,13 +216,13 @@ def test_agents_exit_by_themselves_when_the_orchestrator_dies(tmp_path: Path) ->
     orchestrator = subprocess.Popen(
         cosim("orchestrate", str(PAPER_SCENARIO), "--run-id", "orphans", "--listen", clock_endpoint,
               "--log", str(log), "--no-figures"),
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=scratch(tmp_path),
     )
     agents = [
         subprocess.Popen(
             cosim("agent", str(PAPER_SCENARIO), "--vessel", vessel, "--run-id", "orphans",
                   "--listen", tcp_endpoint("127.0.0.1", port), "--connect", clock_endpoint),
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
         )
         for vessel, port in zip(VESSELS, agent_ports)
     ]
@@ -243,13 +251,13 @@ def test_router_orchestrator_with_client_agents_equals_in_process(paper_run: Run
     orchestrator = subprocess.Popen(
         cosim("orchestrate", str(PAPER_SCENARIO), *short, "--run-id", "routed", "--mode", "router",
               "--listen", router, "--log", str(log), "--no-figures"),
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
     )
     agents = [
         subprocess.Popen(
             cosim("agent", str(PAPER_SCENARIO), *short, "--vessel", vessel, "--run-id", "routed",
                   "--mode", "client", "--connect", router),
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
         )
         for vessel in VESSELS
     ]
