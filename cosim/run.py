@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from agents.registry import law_kind
+from agents.vessel_agent import VesselAgent
 from cosim.assembly import build_agent, neighbour_ids, record_layouts
 from cosim.config import Scenario
 from cosim.log.reader import load_run
@@ -93,16 +94,26 @@ def make_recorder(scenario: Scenario, writer: RunLogWriter | None, on_step: Call
     )
 
 
-def drive_inprocess(scenario: Scenario, run_id: str, recorder: StepRecorder) -> None:
-    agents = []
+def build_agents(scenario: Scenario) -> list[VesselAgent]:
+    """Every vessel's agent, plants loaded and checked; all closed again if one fails."""
+    agents: list[VesselAgent] = []
     try:
         for index in range(len(scenario.vessels)):
             agents.append(build_agent(scenario, index))
-        keys = RunKeys(scenario.transport.zenoh.prefix, run_id)
-        run_inprocess(agents, keys, scenario.steps + 1, recorder)
-    finally:
-        for agent in agents:
-            agent.close()
+    except BaseException:
+        close_agents(agents)
+        raise
+    return agents
+
+
+def close_agents(agents: list[VesselAgent]) -> None:
+    for agent in agents:
+        agent.close()
+
+
+def drive_inprocess(scenario: Scenario, run_id: str, agents: list[VesselAgent], recorder: StepRecorder) -> None:
+    keys = RunKeys(scenario.transport.zenoh.prefix, run_id)
+    run_inprocess(agents, keys, scenario.steps + 1, recorder)
 
 
 def run_scenario(
@@ -122,18 +133,24 @@ def run_scenario(
     run_id = run_id or new_run_id()
     log_path = Path(log_path) if log_path is not None else scenario.log_path(run_id)
     started = time.perf_counter()
-    with open_log(scenario, run_id, log_path) as writer, finish_on_signals(writer):
-        recorder = make_recorder(scenario, writer, on_step)
-        if zenoh is not None:
-            from cosim.distributed import drive_zenoh
+    # In-process plants are loaded before the log exists: a bad FMU leaves no empty log behind.
+    in_process = zenoh is None and scenario.transport.kind == "inprocess"
+    agents = build_agents(scenario) if in_process else []
+    try:
+        with open_log(scenario, run_id, log_path) as writer, finish_on_signals(writer):
+            recorder = make_recorder(scenario, writer, on_step)
+            if zenoh is not None:
+                from cosim.distributed import drive_zenoh
 
-            drive_zenoh(scenario, run_id, recorder, zenoh)
-        elif scenario.transport.kind == "inprocess":
-            drive_inprocess(scenario, run_id, recorder)
-        else:
-            from cosim.distributed import drive_local_zenoh
+                drive_zenoh(scenario, run_id, recorder, zenoh)
+            elif in_process:
+                drive_inprocess(scenario, run_id, agents, recorder)
+            else:
+                from cosim.distributed import drive_local_zenoh
 
-            drive_local_zenoh(scenario, run_id, recorder)
+                drive_local_zenoh(scenario, run_id, recorder)
+    finally:
+        close_agents(agents)
     wall_time = time.perf_counter() - started
     log = load_run(log_path)
     result = RunResult(

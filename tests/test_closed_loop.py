@@ -111,3 +111,25 @@ def test_user_mistake_is_one_line_without_traceback(tmp_path) -> None:
     assert "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "controller.gains.K2" in lines[0], done.stderr
+
+
+def test_a_run_never_overwrites_a_file_and_a_bad_fmu_leaves_no_log(tmp_path) -> None:
+    existing = tmp_path / "kept.mcap"
+    existing.write_bytes(b"results of yesterday")
+    done = subprocess.run(
+        [sys.executable, "-m", "cosim", "run", str(PAPER_SCENARIO), "--set", "time.duration=1", "--log", str(existing)],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"cosim: error: {existing}: a file is already there; choose another log path or remove it"
+    )
+    assert existing.read_bytes() == b"results of yesterday"
+
+    not_an_fmu = tmp_path / "hull.fmu"
+    not_an_fmu.write_text("not a zip")
+    log = tmp_path / "never.mcap"
+    scenario = load_scenario(PAPER_SCENARIO, [f"vessels.1.fmu.path={not_an_fmu}", "time.duration=1"])
+    with pytest.raises(Exception, match="not an FMU"):
+        run_scenario(scenario, run_id="bad", log_path=log, figures=False)
+    assert not log.exists()

@@ -52,8 +52,10 @@ def run_case(task: CaseTask) -> CaseOutcome:
     try:
         scenario = load_scenario(task.scenario_file, task.overrides)
         vessels = len(scenario.vessels)
-        Path(task.log_path).parent.mkdir(parents=True, exist_ok=True)
-        result = run_scenario(scenario, run_id=task.case_id, log_path=Path(task.log_path), figures=False)
+        log_path = Path(task.log_path)
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        log_path.unlink(missing_ok=True)  # a case runs again only after it failed: its old log goes
+        result = run_scenario(scenario, run_id=task.case_id, log_path=log_path, figures=False)
     except CosimError as error:
         return CaseOutcome(task.case_id, FAILED, str(error), vessels, time.perf_counter() - started)
     except Exception as error:  # noqa: BLE001 - a batch records every failure and goes on

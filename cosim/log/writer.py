@@ -151,9 +151,11 @@ class RunLogWriter:
         self._last_log_time = 0
         self._steps_since_flush = 0
 
+        if self.path.exists():  # never overwrite: a log already written stays
+            raise CosimError(f"{self.path}: a file is already there; choose another log path or remove it")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = open(self.path, "wb")
+            self._stream = open(self.path, "xb")
         except OSError as error:
             raise CosimError(f"{self.path}: cannot create the run log ({error.strerror})") from error
         try:
