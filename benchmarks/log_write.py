@@ -41,6 +41,7 @@ def make_steps() -> list[tuple[float, dict, dict, list]]:
 
 
 def time_run_log(path: Path, steps: list) -> float:
+    path.unlink(missing_ok=True)  # the writer never overwrites a log
     circle = np.column_stack((np.cos(np.linspace(0, 2 * np.pi, 181)), np.sin(np.linspace(0, 2 * np.pi, 181))))
     start = time.perf_counter()
     with RunLogWriter(
