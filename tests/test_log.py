@@ -365,12 +365,6 @@ def test_handlers_are_restored_after_a_clean_run(tmp_path):
 
 
 def test_a_fault_is_recorded_before_close(tmp_path):
-    noted = tmp_path / "noted.mcap"
-    with RunLogWriter(**synthetic.writer_arguments(noted)) as log:
-        log.write_step(0, *synthetic.step(0))
-        log.note_fault("agent v2 missed the deadline of tick 1")
-    assert load_run(noted).faults == ["agent v2 missed the deadline of tick 1"]
-
     raised = tmp_path / "raised.mcap"
     with pytest.raises(RuntimeError):
         with RunLogWriter(**synthetic.writer_arguments(raised)) as log:

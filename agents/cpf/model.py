@@ -15,8 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-S = np.array(((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0)))  # J_dot = r J S
-
 
 def J(psi: float) -> np.ndarray:
     """Rotation from body to inertial frame."""

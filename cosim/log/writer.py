@@ -366,17 +366,6 @@ class RunLogWriter:
         self._mcap.add_message(self._events_channel, self._last_log_time, _to_json(entry), self._last_log_time)
         self._flush()
 
-    def note_fault(self, message: str) -> None:
-        """Record on `/run/events` (foxglove.Log, level ERROR) why the run ends early."""
-        self._busy = True
-        try:
-            if self._closed:
-                raise ValueError(f"{self.path}: note_fault after close")
-            self._note(message)
-        finally:
-            self._busy = False
-        self._raise_pending_stop()
-
     def _finish(self) -> None:
         if self._closed:
             return
