@@ -22,7 +22,11 @@ VERB_MODULES = [
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cosim", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="cosim",
+        description="Co-simulation of marine vessel fleets under cooperative control: FMU plants, "
+        "agents over Zenoh, one lockstep clock, MCAP logs.",
+    )
     subparsers = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
     for module_name in VERB_MODULES:
         importlib.import_module(module_name).register(subparsers)
