@@ -45,6 +45,12 @@ class RunResult:
     figures: list[Path] = field(default_factory=list)
 
 
+def evaluation_truth_phi_u(scenario: Scenario) -> tuple[float, ...] | None:
+    """The true uncertain parameters the controller estimates, where its type has them."""
+    truth = getattr(scenario.controller, "truth_phi_u", None)
+    return None if truth is None else truth.values()
+
+
 def path_drawings(scenario: Scenario) -> dict[str, np.ndarray]:
     """Each desired path as a polyline: whole when finite, else as far as the run can travel."""
     drawings = {}
@@ -155,7 +161,7 @@ def run_scenario(
     log = load_run(log_path)
     result = RunResult(
         run_id, log_path, recorder.ticks_done, wall_time,
-        run_metrics(log, (scenario.current.u_c, scenario.current.v_c)),
+        run_metrics(log, (scenario.current.u_c, scenario.current.v_c), evaluation_truth_phi_u(scenario)),
     )
     if scenario.log.figures if figures is None else figures:
         from cosim.plots import plot_errors, plot_trajectories

@@ -25,8 +25,16 @@ def time_to_converge(t: np.ndarray, within: np.ndarray) -> float:
     return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
 
 
-def run_metrics(log: RunLog, true_current: tuple[float, float] | None = None) -> dict[str, float]:
-    """Flat metrics of one run (final and peak errors, convergence time, effort, estimates)."""
+def run_metrics(
+    log: RunLog,
+    true_current: tuple[float, float] | None = None,
+    true_phi_u: tuple[float, ...] | None = None,
+) -> dict[str, float]:
+    """Flat metrics of one run (final and peak errors, convergence time, effort, estimates).
+
+    Estimate errors need the truth, which only the scenario knows: the current as a distance
+    (m/s), the damping parameters as the relative error |phi_hat - phi_u| / |phi_u|.
+    """
     t = log.t
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     metrics: dict[str, float] = {"ticks": float(t.size), "duration": float(t[-1] - t[0]) if t.size else 0.0}
@@ -45,6 +53,9 @@ def run_metrics(log: RunLog, true_current: tuple[float, float] | None = None) ->
         metrics[f"{vessel_id}.v_c_hat"] = float(nu_c_hat[1])
         if true_current is not None:
             metrics[f"{vessel_id}.current_error"] = float(np.hypot(*(nu_c_hat - np.asarray(true_current))))
+        if true_phi_u is not None:
+            truth = np.asarray(true_phi_u)
+            metrics[f"{vessel_id}.phi_error"] = float(np.linalg.norm(fields["phi_hat"][-1] - truth) / np.linalg.norm(truth))
     theta = np.linalg.norm(log.fleet["theta"], axis=1) if "theta" in log.fleet else np.zeros(t.size)
     within &= theta < THETA_TOLERANCE
     z1_all = [metrics[f"{v}.z1_final"] for v in log.vessels]
@@ -56,5 +67,7 @@ def run_metrics(log: RunLog, true_current: tuple[float, float] | None = None) ->
     metrics["effort_total"] = sum(metrics[f"{v}.effort"] for v in log.vessels)
     if true_current is not None:
         metrics["current_error_max"] = max(metrics[f"{v}.current_error"] for v in log.vessels)
+    if true_phi_u is not None:
+        metrics["phi_error_max"] = max(metrics[f"{v}.phi_error"] for v in log.vessels)
     metrics["time_to_converge"] = time_to_converge(t, within)
     return metrics
