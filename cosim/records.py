@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from array import array
 from collections.abc import Mapping
 
 import numpy as np
@@ -22,16 +24,26 @@ class RecordLayout:
         self.size = offset
 
     def encode(self, values: Mapping[str, float | np.ndarray]) -> bytes:
-        flat = np.empty(self.size, dtype="<f8")
-        for name, where in self.slices.items():
-            flat[where] = values[name]
-        return flat.tobytes()
+        flat: list[float] = []
+        for name, length in self.fields.items():
+            value = values[name]
+            if isinstance(value, np.ndarray):
+                items = value.reshape(-1).tolist()
+            elif length == 1:
+                items = [float(value)]
+            else:
+                items = [float(item) for item in value]
+            if len(items) != length:
+                raise ValueError(f"record field {name!r} has {len(items)} values, expected {length}")
+            flat.extend(items)
+        return array("d", flat).tobytes() if sys.byteorder == "little" else np.array(flat, dtype="<f8").tobytes()
 
-    def decode(self, payload: bytes) -> dict[str, float | np.ndarray]:
-        flat = np.frombuffer(payload, dtype="<f8")
-        if flat.size != self.size:
-            raise ValueError(f"record of {flat.size} values does not match its layout of {self.size}")
+    def decode(self, payload: bytes) -> dict[str, float | list[float]]:
+        """Scalars as floats, vectors as lists of floats (what the log writes, without numpy)."""
+        flat = np.frombuffer(payload, dtype="<f8").tolist()
+        if len(flat) != self.size:
+            raise ValueError(f"record of {len(flat)} values does not match its layout of {self.size}")
         return {
-            name: float(flat[where.start]) if self.fields[name] == 1 else flat[where].copy()
+            name: flat[where.start] if self.fields[name] == 1 else flat[where]
             for name, where in self.slices.items()
         }

@@ -293,14 +293,20 @@ def lyapunov_V3(
     nu_c_tilde = nu_c - nu_c_hat has 2 components; Sigma^+ inverts Sigma's first two entries.
     Plain floats: it is logged for every vessel at every tick.
     """
-    z1, z2, nu_c_tilde, phi_tilde, Sigma, Gamma = (
-        np.asarray(a, dtype=float).tolist() for a in (z1, z2, nu_c_tilde, phi_tilde, Sigma, Gamma)
+    a1, a2, a3 = np.asarray(z1, dtype=float).tolist()
+    b1, b2, b3 = np.asarray(z2, dtype=float).tolist()
+    (m11, m12, m13), (m21, m22, m23), (m31, m32, m33) = np.asarray(M, dtype=float).tolist()
+    n1, n2 = np.asarray(nu_c_tilde, dtype=float).tolist()
+    s1, s2 = np.asarray(Sigma, dtype=float).tolist()[:2]
+    p1, p2, p3, p4 = np.asarray(phi_tilde, dtype=float).tolist()
+    g1, g2, g3, g4 = np.asarray(Gamma, dtype=float).tolist()
+    kinetic = (
+        b1 * (m11 * b1 + m12 * b2 + m13 * b3)
+        + b2 * (m21 * b1 + m22 * b2 + m23 * b3)
+        + b3 * (m31 * b1 + m32 * b2 + m33 * b3)
     )
-    rows = np.asarray(M, dtype=float).tolist()
-    kinetic = sum(z2[i] * sum(m * z for m, z in zip(rows[i], z2)) for i in range(3))
-    current = sum(n * n / s for n, s in zip(nu_c_tilde, Sigma[:2]))
-    damping = sum(p * p / g for p, g in zip(phi_tilde, Gamma))
-    return 0.5 * (sum(z * z for z in z1) + kinetic + current + damping)
+    estimates = n1 * n1 / s1 + n2 * n2 / s2 + p1 * p1 / g1 + p2 * p2 / g2 + p3 * p3 / g3 + p4 * p4 / g4
+    return 0.5 * (a1 * a1 + a2 * a2 + a3 * a3 + kinetic + estimates)
 
 
 def cooperation_error(xi: np.ndarray, G: np.ndarray) -> np.ndarray:
@@ -316,9 +322,10 @@ def composite_Vc(
     e: Sequence[float],
 ) -> float:
     """Eq. 20 with V3_i in place of V_i: sum d_i/e_i V3_i + 1/2 theta'theta + 1/2 zeta'E^-1 zeta."""
-    V3, zeta, d, e = (np.asarray(a, dtype=float) for a in (V3, zeta, d, e))
-    theta = np.asarray(theta, dtype=float)
-    return float(np.sum(d / e * V3) + 0.5 * theta @ theta + 0.5 * np.sum(zeta**2 / e))
+    V3, theta, zeta, d, e = (np.asarray(a, dtype=float).reshape(-1).tolist() for a in (V3, theta, zeta, d, e))
+    path_following = sum(d_i / e_i * V3_i for d_i, e_i, V3_i in zip(d, e, V3))
+    speed = sum(z * z / e_i for z, e_i in zip(zeta, e))
+    return path_following + 0.5 * sum(t * t for t in theta) + 0.5 * speed
 
 
 def estimate_signs(seed: int, index: int, count: int = 6) -> tuple[float, ...]:

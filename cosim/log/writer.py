@@ -72,6 +72,8 @@ def _to_json(message: dict[str, Any]) -> bytes:
 def _field_value(owner: str, name: str, length: int, value: Value) -> float | list[float]:
     if length == 1:
         return float(value)
+    if type(value) is list and len(value) == length:
+        return value  # already plain floats (a decoded record)
     array = np.asarray(value, dtype=np.float64)
     if array.shape != (length,):
         raise ValueError(f"{owner}: field {name!r} has shape {array.shape}, expected ({length},)")
