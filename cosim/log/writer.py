@@ -80,6 +80,43 @@ def _field_value(owner: str, name: str, length: int, value: Value) -> float | li
     return array.tolist()
 
 
+class _RecordTemplate:
+    """A record's JSON written by one %-format: the text `_to_json` gives, several times faster.
+
+    Records are written for every vessel at every step, where json.dumps of a dict was the
+    largest cost of a run. Anything unusual (a missing field, a wrong length, a non-finite
+    value) returns None, and the caller takes the general path with its precise errors.
+    """
+
+    def __init__(self, fields: Mapping[str, int]) -> None:
+        self.fields = dict(fields)
+        parts = ['{"tick":%d,"t":%r']
+        for name, length in self.fields.items():
+            slot = "%r" if length == 1 else "[" + ",".join(["%r"] * length) + "]"
+            parts.append(f",{json.dumps(name)}:{slot}")
+        self.template = "".join(parts) + "}"
+
+    def encode(self, values: Record, tick: int, t: float) -> bytes | None:
+        if len(values) != len(self.fields):
+            return None
+        flat: list[float] = [t]
+        try:
+            for name, length in self.fields.items():
+                value = values[name]
+                if length == 1:
+                    flat.append(float(value))
+                    continue
+                items = value.tolist() if isinstance(value, np.ndarray) else [float(item) for item in value]
+                if len(items) != length:
+                    return None
+                flat.extend(items)
+        except (KeyError, TypeError, ValueError):
+            return None
+        if not math.isfinite(sum(flat)):
+            return None
+        return (self.template % (tick, *flat)).encode()
+
+
 def _stop_exception(signum: int) -> BaseException:
     if signum == signal.SIGINT:
         return KeyboardInterrupt()
@@ -136,6 +173,8 @@ class RunLogWriter:
             if self._vessel_fields.get(name) != 1:
                 raise ValueError(f"vessel_fields: needs scalar field {name!r} (the pose drawn in Foxglove)")
         self._fleet_fields = _check_fields("fleet_fields", fleet_fields)
+        self._vessel_template = _RecordTemplate(self._vessel_fields)
+        self._fleet_template = _RecordTemplate(self._fleet_fields)
         self._edge_list = self._check_edges(edges)
         self._paths = self._check_paths(paths)
         if edge_payload_length < 1:
@@ -323,12 +362,17 @@ class RunLogWriter:
             values = vessels.get(vessel.vessel_id)
             if values is None:
                 raise ValueError(f"write_step: no record for vessel {vessel.vessel_id!r}")
-            record = self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t)
-            x, y, psi = record["x"], record["y"], record["psi"]
-            payloads.append((vessel.record_channel, _to_json(record)))
-            transforms.append(foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, x, y, psi))
+            encoded = self._vessel_template.encode(values, tick, t)
+            if encoded is None:
+                encoded = _to_json(self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t))
+            payloads.append((vessel.record_channel, encoded))
+            pose = (float(values["x"]), float(values["y"]), float(values["psi"]))
+            transforms.append(foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, *pose))
         payloads.append((self._tf_channel, _to_json({"transforms": transforms})))
-        payloads.append((self._fleet_channel, _to_json(self._record("fleet", self._fleet_fields, fleet, tick, t))))
+        encoded = self._fleet_template.encode(fleet, tick, t)
+        if encoded is None:
+            encoded = _to_json(self._record("fleet", self._fleet_fields, fleet, tick, t))
+        payloads.append((self._fleet_channel, encoded))
 
         edge_payloads = []
         for source, destination, tick_sent, value in edge_messages:
