@@ -67,8 +67,6 @@ def orchestrate_command(args: argparse.Namespace) -> int:
         scenario, run_id=args.run_id, log_path=Path(args.log) if args.log else None,
         figures=False if args.no_figures else None, zenoh=settings,
     )
-    from cosim.log.reader import load_run
-
-    print_summary(load_run(result.log_path), result.metrics)
+    print_summary(result.log, result.metrics)
     console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")
     return 0

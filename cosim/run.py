@@ -17,7 +17,7 @@ from agents.registry import law_kind
 from agents.vessel_agent import VesselAgent
 from cosim.assembly import build_agent, neighbour_ids, record_layouts
 from cosim.config import Scenario
-from cosim.log.reader import load_run
+from cosim.log.reader import RunLog, load_run
 from cosim.log.writer import RunLogWriter, finish_on_signals
 from cosim.step_recorder import StepRecorder
 from cosim.summary import run_metrics
@@ -42,6 +42,7 @@ class RunResult:
     ticks: int
     wall_time: float
     metrics: dict[str, float]
+    log: RunLog  # the log as read back, so callers need not read it again
     figures: list[Path] = field(default_factory=list)
 
 
@@ -162,6 +163,7 @@ def run_scenario(
     result = RunResult(
         run_id, log_path, recorder.ticks_done, wall_time,
         run_metrics(log, (scenario.current.u_c, scenario.current.v_c), evaluation_truth_phi_u(scenario)),
+        log,
     )
     if scenario.log.figures if figures is None else figures:
         from cosim.plots import plot_errors, plot_trajectories

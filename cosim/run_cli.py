@@ -61,7 +61,7 @@ def run_command(args: argparse.Namespace) -> int:
             on_step=lambda tick: progress.update(task, completed=tick + 1),
             figures=False if args.no_figures else None,
         )
-    print_summary(load_run(result.log_path), result.metrics)
+    print_summary(result.log, result.metrics)
     console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")
     for figure in result.figures:
         console.print(f"figure: {figure}")
