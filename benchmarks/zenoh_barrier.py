@@ -14,13 +14,13 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import queue
-import socket
 import struct
 import time
 from collections.abc import Mapping, Sequence
 
 import zenoh
 
+from cosim.distributed import free_loopback_ports
 from cosim.transport.keys import RunKeys
 from cosim.transport.zenoh_agent import run_agent
 from cosim.transport.zenoh_orchestrator import run_orchestrator
@@ -42,17 +42,6 @@ def ring_edges(n: int) -> list[tuple[int, int]]:
 
 def _vessel(index: int) -> str:
     return f"a{index:02d}"
-
-
-def _free_ports(count: int) -> list[int]:
-    sockets = [socket.socket(socket.AF_INET, socket.SOCK_STREAM) for _ in range(count)]
-    try:
-        for sock in sockets:
-            sock.bind(("127.0.0.1", 0))
-        return [sock.getsockname()[1] for sock in sockets]
-    finally:
-        for sock in sockets:
-            sock.close()
 
 
 class BareAgent:
@@ -88,7 +77,7 @@ def bare_barrier_rate(n_agents: int, topology_edges: Edges, ticks: int, *, zenoh
         raise ValueError("a rate needs at least 2 ticks")
     vessels = [_vessel(i) for i in range(n_agents)]
     run_id = f"barrier-{n_agents}-{time.monotonic_ns()}"
-    orchestrator_port, *agent_ports = _free_ports(n_agents + 1)
+    orchestrator_port, *agent_ports = free_loopback_ports(n_agents + 1)
     router = f"tcp/127.0.0.1:{orchestrator_port}"
     spawn = multiprocessing.get_context("spawn")  # never fork a process that has a Zenoh session
     processes = []
@@ -142,7 +131,7 @@ def _echo_process(ping: str, pong: str, alive: str, listen: str) -> None:
 def ping_pong_rate(rounds: int) -> float:
     """Round trips per second of a raw Zenoh put/subscribe echo between two processes."""
     ping, pong, alive = "bench/ping", "bench/pong", "bench/echo-alive"
-    echo_port, own_port = _free_ports(2)
+    echo_port, own_port = free_loopback_ports(2)
     echo = multiprocessing.get_context("spawn").Process(
         target=_echo_process, args=(ping, pong, alive, f"tcp/127.0.0.1:{echo_port}"), daemon=True
     )

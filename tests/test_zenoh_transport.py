@@ -19,13 +19,13 @@ from zenoh_toy_agent import (
     Consensus,
     Processes,
     decode_record,
-    free_ports,
     read_line,
     step_in_process,
     toy_argv,
     wait_exit,
 )
 
+from cosim.distributed import free_loopback_ports
 from cosim.errors import RunFault
 from cosim.transport import frames
 from cosim.transport.keys import RunKeys
@@ -60,7 +60,7 @@ def processes():
 def start_agents(processes: Processes, consensus: Consensus, run_id: str, *, mode: str, router_port: int,
                  **extra_args: str) -> dict[str, object]:
     """One agent process per vessel; peers also listen on a port of their own for the mesh."""
-    own_ports = free_ports(len(consensus.vessels))
+    own_ports = free_loopback_ports(len(consensus.vessels))
     extra = [item for name, value in extra_args.items() for item in (f"--{name.replace('_', '-')}", value)]
     agents = {}
     for vessel, port in zip(consensus.vessels, own_ports):
@@ -184,7 +184,7 @@ def test_settings_reject_a_client_without_router_and_unknown_modes():
 
 
 def test_a_taken_port_is_a_one_line_run_fault():
-    settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
+    settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
     with open_session(settings), pytest.raises(RunFault) as fault, open_session(settings):
         pass
     message = str(fault.value)
@@ -196,14 +196,14 @@ def test_a_taken_port_is_a_one_line_run_fault():
 
 
 def test_agent_without_orchestrator_times_out_naming_what_is_missing():
-    settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
+    settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
     expected = r"^agent v1: start-up timed out after 0.5 s: no liveliness from v2, the orchestrator$"
     with pytest.raises(RunFault, match=expected):
         run_agent(LINE.agent("v1"), RunKeys("cosim", "lonely"), settings, start_timeout=0.5)
 
 
 def test_orchestrator_without_agents_names_them_at_start_up():
-    settings = ZenohSettings(listen=[endpoint(free_ports(1)[0])])
+    settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
     with pytest.raises(RunFault, match=r"^agents v1, v2, v3 not ready within 0.5 s \(not alive: v1, v2, v3\)$"):
         orchestrate(LINE, "empty", settings, ticks=3, start_timeout=0.5)
 
@@ -217,7 +217,7 @@ PAIR = Consensus(x0={"v1": 2.0, "v2": -1.0}, edges=(("v1", "v2"), ("v2", "v1")))
 def run_pair_in_threads(ticks: int, on_records, *, agents_listen: bool = True,
                         start_timeout: float = 10) -> tuple[dict[str, object], BaseException | None]:
     """Both agents on threads of this process (each with its own session), the orchestrator here."""
-    port, *own_ports = free_ports(3)
+    port, *own_ports = free_loopback_ports(3)
     keys = RunKeys("cosim", "threads")
     outcomes: dict[str, object] = {}
 
@@ -281,7 +281,7 @@ def test_keys_and_settings_must_agree_on_the_prefix():
 
 
 def test_peer_mesh_matches_in_process_bit_for_bit(processes):
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     agents = start_agents(processes, FOUR, "mesh", mode="peer", router_port=port)
     history = orchestrate(FOUR, "mesh", ZenohSettings(mode="peer", listen=[endpoint(port)]), ticks=60)
     assert_matches_references(FOUR, history, 60)
@@ -290,7 +290,7 @@ def test_peer_mesh_matches_in_process_bit_for_bit(processes):
 
 
 def test_router_with_clients_matches_in_process_bit_for_bit(processes):
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     agents = start_agents(processes, LINE, "star", mode="client", router_port=port)
     history = orchestrate(LINE, "star", ZenohSettings(mode="router", listen=[endpoint(port)]), ticks=60)
     assert_matches_references(LINE, history, 60)
@@ -301,7 +301,7 @@ def test_router_with_clients_matches_in_process_bit_for_bit(processes):
 def test_concurrent_runs_on_one_router_never_mix(processes):
     """Same vessel ids, different states and graphs, one shared router: only run ids keep them apart."""
     other = Consensus(x0={"v1": 10.0, "v2": -4.0, "v3": 7.5}, edges=(("v1", "v2"), ("v2", "v3"), ("v3", "v1")))
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     client = ZenohSettings(mode="client", connect=[endpoint(port)])
     results: dict[str, object] = {}
 
@@ -331,7 +331,7 @@ def test_concurrent_runs_on_one_router_never_mix(processes):
 
 
 def test_killed_agent_is_named_at_once_and_the_others_exit(processes):
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     agents = start_agents(processes, LINE, "kill", mode="peer", router_port=port)
     killed_at: list[float] = []
 
@@ -349,7 +349,7 @@ def test_killed_agent_is_named_at_once_and_the_others_exit(processes):
 
 
 def test_stopped_agent_is_named_as_silent_after_the_deadline(processes):
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     agents = start_agents(processes, LINE, "pause", mode="peer", router_port=port)
     paused_at: list[float] = []
 
@@ -370,7 +370,7 @@ def test_stopped_agent_is_named_as_silent_after_the_deadline(processes):
 
 
 def test_agents_exit_when_the_orchestrator_is_killed(processes):
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     agents = start_agents(processes, LINE, "headless", mode="peer", router_port=port)
     orchestrator = processes.start(
         toy_argv("orchestrator", LINE, "headless", mode="peer", listen=[endpoint(port)],
@@ -386,7 +386,7 @@ def test_agents_exit_when_the_orchestrator_is_killed(processes):
 
 def test_stale_frames_on_the_wire_are_never_used(processes):
     """A foreign writer replays frames of ticks already stepped on an agent's in-edge: results stay exact."""
-    (port,) = free_ports(1)
+    (port,) = free_loopback_ports(1)
     agents = start_agents(processes, LINE, "replay", mode="peer", router_port=port)
     settings = ZenohSettings(listen=[endpoint(port)])
     keys = RunKeys("cosim", "replay")

@@ -14,7 +14,6 @@ import argparse
 import json
 import selectors
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -135,20 +134,6 @@ def _run_orchestrator(args: argparse.Namespace) -> int:
 
 
 # ---- launching toy runs as real processes (used by the tests) ----
-
-
-def free_ports(count: int) -> list[int]:
-    """Distinct ports free on 127.0.0.1 right now (held open together so none repeats)."""
-    sockets = []
-    try:
-        for _ in range(count):
-            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            sock.bind(("127.0.0.1", 0))
-            sockets.append(sock)
-        return [sock.getsockname()[1] for sock in sockets]
-    finally:
-        for sock in sockets:
-            sock.close()
 
 
 def toy_argv(role: str, consensus: Consensus, run_id: str, *, mode: str, listen: Sequence[str] = (),
