@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agents.registry import law_kind
-from agents.vessel_agent import VesselAgent
+from agents.registry import FleetEvaluator, law_kind
+from agents.vessel_agent import VesselAgent, record_fields
 from cosim.assembly import build_agent, neighbour_ids, record_layouts
 from cosim.config import Scenario
 from cosim.log.reader import RunLog, load_run
@@ -64,13 +64,9 @@ def path_drawings(scenario: Scenario) -> dict[str, np.ndarray]:
     return drawings
 
 
-def open_log(scenario: Scenario, run_id: str, log_path: Path) -> RunLogWriter:
+def open_log(scenario: Scenario, run_id: str, log_path: Path, fleet: FleetEvaluator) -> RunLogWriter:
     kind = law_kind(scenario.controller.type)
     ids = [v.id for v in scenario.vessels]
-    layouts = record_layouts(scenario)
-    logged_fields = {
-        name: length for name, length in layouts[ids[0]].fields.items() if not name.startswith("rx.")
-    }
     edges = [(ids[i], ids[j]) for a, b in scenario.edge_indices() for i, j in ((a, b), (b, a))]
     return RunLogWriter(
         log_path,
@@ -80,21 +76,26 @@ def open_log(scenario: Scenario, run_id: str, log_path: Path) -> RunLogWriter:
         seed=scenario.seed,
         vessel_ids=ids,
         edges=edges,
-        vessel_fields=logged_fields,
-        fleet_fields=kind.fleet(scenario).fields,
+        vessel_fields=record_fields(kind.record_fields, (), kind.message_size),  # what crossed edges is logged per edge
+        fleet_fields=fleet.fields,
         paths=path_drawings(scenario),
         edge_payload_length=kind.message_size,
         flush_every=scenario.log.flush_every,
     )
 
 
-def make_recorder(scenario: Scenario, writer: RunLogWriter | None, on_step: Callable[[int], None] | None) -> StepRecorder:
+def make_recorder(
+    scenario: Scenario,
+    writer: RunLogWriter | None,
+    on_step: Callable[[int], None] | None,
+    fleet: FleetEvaluator,
+) -> StepRecorder:
     resolved = scenario.resolved_vessels()
     return StepRecorder(
         vessel_ids=[v.id for v in resolved],
         layouts=record_layouts(scenario),
         in_neighbours={v.id: neighbour_ids(scenario, v) for v in resolved},
-        fleet=law_kind(scenario.controller.type).fleet(scenario),
+        fleet=fleet,
         writer=writer,
         time_of=lambda tick: tick * scenario.time.step,
         on_step=on_step,
@@ -144,8 +145,9 @@ def run_scenario(
     in_process = zenoh is None and scenario.transport.kind == "inprocess"
     agents = build_agents(scenario) if in_process else []
     try:
-        with open_log(scenario, run_id, log_path) as writer, finish_on_signals(writer):
-            recorder = make_recorder(scenario, writer, on_step)
+        fleet = law_kind(scenario.controller.type).fleet(scenario)
+        with open_log(scenario, run_id, log_path, fleet) as writer, finish_on_signals(writer):
+            recorder = make_recorder(scenario, writer, on_step, fleet)
             if zenoh is not None:
                 from cosim.distributed import drive_zenoh
 
