@@ -4,14 +4,15 @@ The agent knows nothing of the law's mathematics: it hands over the plant's cano
 and the neighbours' messages, applies the returned inputs, and logs the returned record. A new
 controller plugs in beside the paper's by implementing this protocol and registering a builder
 in `agents.registry`.
+
+Everything crossing this interface is plain floats (no arrays): it runs for every vessel at
+every tick, and the agent packs the record straight into its bytes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from typing import Protocol
-
-import numpy as np
 
 
 class ControlLaw(Protocol):
@@ -20,14 +21,15 @@ class ControlLaw(Protocol):
     #: length of the float64 vector sent to every out-neighbour each tick.
     message_size: int
 
-    def message(self) -> np.ndarray:
-        """What the neighbours need from this vessel at the current tick."""
+    def message(self) -> Sequence[float]:
+        """What the neighbours need from this vessel at the current tick (`message_size` floats)."""
         ...
 
     def control(
-        self, t: float, outputs: np.ndarray, neighbour_messages: Sequence[np.ndarray]
-    ) -> tuple[np.ndarray, dict[str, float | np.ndarray]]:
-        """Inputs (tau_u, tau_v, tau_r) to hold from t on, and the law's record of tick t."""
+        self, t: float, outputs: Sequence[float], neighbour_messages: Sequence[Sequence[float]]
+    ) -> tuple[Sequence[float], Sequence[float]]:
+        """Inputs (tau_u, tau_v, tau_r) to hold from t on, and the law's record of tick t: its
+        `record_fields` flattened in their order, each vector's components in a row."""
         ...
 
     def advance(self, h: float) -> None:

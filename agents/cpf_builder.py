@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
+from operator import itemgetter, mul, truediv
 
 import numpy as np
 
@@ -48,6 +49,39 @@ class CPFFleet:
         theta = cooperation_error(xi, self.G)
         V_c = composite_Vc([r["V3"] for r in values], theta, zeta, self.d, self.e)
         return {"theta": theta, "V_c": V_c}
+
+    def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
+        """theta and V_c from flat values (see FleetEvaluator.packed): the products and sums of
+        cooperation_error and composite_Vc in their order, on plain floats, so the result is
+        bit-identical to `evaluate` without its conversions."""
+        xi_of, zeta_of, V3_of = (_getter([_scalar_at(w, name) for w in where]) for name in ("xi", "zeta", "V3"))
+        G_T = self.G.T
+        e = self.e.tolist()
+        weights = [d_i / e_i for d_i, e_i in zip(self.d.tolist(), e)]  # composite_Vc's d_i / e_i
+
+        def evaluate(values: Sequence[float]) -> list[float]:
+            theta = (G_T @ np.array(xi_of(values))).tolist()
+            zeta = zeta_of(values)
+            path_following = sum(map(mul, weights, V3_of(values)))
+            speed = sum(map(truediv, map(mul, zeta, zeta), e))
+            return [*theta, path_following + 0.5 * sum(map(mul, theta, theta)) + 0.5 * speed]
+
+        return evaluate
+
+
+def _scalar_at(where: Mapping[str, slice], name: str) -> int:
+    place = where[name]
+    if place.stop - place.start != 1:
+        raise ValueError(f"record field {name!r} has length {place.stop - place.start}, expected 1")
+    return place.start
+
+
+def _getter(positions: Sequence[int]) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    """values -> the tuple of values at `positions` (itemgetter, which gives a bare value for one)."""
+    if len(positions) == 1:
+        (position,) = positions
+        return lambda values: (values[position],)
+    return itemgetter(*positions)
 
 
 CPF_KIND = LawKind(record_fields=CPF_RECORD_FIELDS, message_size=1, build=build_cpf, fleet=CPFFleet)

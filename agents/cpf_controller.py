@@ -4,6 +4,8 @@ It keeps the controller state c between ticks, shares xi with the neighbours, an
 the paper's figures and the composite Lyapunov function need. The true current and damping
 parameters it is given serve evaluation only (V3 and the estimate errors in the log); they
 never enter the control law.
+
+Every tick runs in plain floats from the plant's outputs to the record (see `CPFLaw.terms_held`).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.cpf.law import CPFEvaluation, CPFLaw, integrate_controller, lyapunov_V3
+from agents.cpf.law import CPFLaw, HeldPlant, lyapunov_V3_floats
 
 CPF_RECORD_FIELDS = {
     "eta_d": 3,
@@ -36,47 +38,52 @@ class CPFController:
     def __init__(
         self,
         law: CPFLaw,
-        c0: np.ndarray,
+        c0: Sequence[float] | np.ndarray,
         true_current: Sequence[float],
         true_phi_u: Sequence[float],
         substeps: int = 1,
     ) -> None:
         self.law = law
-        self.c = np.array(c0, dtype=float)
+        self._c = [float(value) for value in c0]
         self.substeps = substeps
-        self._true_current = np.asarray(true_current, dtype=float)
-        self._true_phi_u = np.asarray(true_phi_u, dtype=float)
-        self._held: tuple[np.ndarray, np.ndarray, list[float], CPFEvaluation] | None = None
-        self._M = law.model.M
+        self._true_current = tuple(float(value) for value in true_current)
+        self._true_phi_u = tuple(float(value) for value in true_phi_u)
+        # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
+        self._held: tuple[HeldPlant, list[float], list[float]] | None = None
+        self._M = tuple(tuple(row) for row in law.model.M.tolist())
+        self._Sigma = tuple(law.gains.Sigma.tolist())
+        self._Gamma = tuple(law.gains.Gamma.tolist())
 
-    def message(self) -> np.ndarray:
-        return np.array([self.law.xi(self.c)])
+    @property
+    def c(self) -> np.ndarray:
+        """The controller state (a copy): gamma, gamma_dot, nu_c_hat (2), phi_hat (4)."""
+        return np.array(self._c)
+
+    def message(self) -> tuple[float]:
+        return (self._c[0] / self.law.R,)
 
     def control(
-        self, t: float, outputs: np.ndarray, neighbour_messages: Sequence[np.ndarray]
-    ) -> tuple[np.ndarray, dict[str, float | np.ndarray]]:
-        eta, nu_r = outputs[:3].copy(), outputs[3:6].copy()
-        neighbour_xi = [float(m[0]) for m in neighbour_messages]
-        evaluation = self.law.evaluate(eta, nu_r, self.c, neighbour_xi)
-        self._held = (eta, nu_r, neighbour_xi, evaluation)
-        return evaluation.tau, self._record(evaluation)
+        self, t: float, outputs: Sequence[float], neighbour_messages: Sequence[Sequence[float]]
+    ) -> tuple[tuple[float, float, float], list[float]]:
+        law, c = self.law, self._c
+        x, y, psi, u, v, r = outputs  # the canonical VESSEL_OUTPUTS: eta then nu_r
+        held = law.hold_floats(x, y, psi, u, v, r)
+        neighbour_xi = [m[0] for m in neighbour_messages]
+        q = law.terms_held(held, c, neighbour_xi)
+        self._held = (held, neighbour_xi, q.c_dot)
+        (uc, vc), (p1, p2, p3, p4) = self._true_current, self._true_phi_u
+        V3 = lyapunov_V3_floats(
+            q.z1, q.z2, self._M,
+            (uc - c[2], vc - c[3]), (p1 - c[4], p2 - c[5], p3 - c[6], p4 - c[7]),
+            self._Sigma, self._Gamma,
+        )
+        # In CPF_RECORD_FIELDS order: eta_d, z1, z2, gamma, gamma_dot, xi, zeta, mu, nu_c_hat, phi_hat, V3.
+        record = [*q.eta_d, *q.z1, *q.z2, c[0], c[1], q.xi, q.zeta, q.mu, *c[2:], V3]
+        return q.tau, record
 
     def advance(self, h: float) -> None:
         if self._held is None:
             raise RuntimeError("advance() before control(): nothing to hold over the step")
-        eta, nu_r, neighbour_xi, start = self._held
-        self.c, _ = integrate_controller(self.law, eta, nu_r, self.c, neighbour_xi, h, self.substeps, start=start)
+        held, neighbour_xi, c_dot = self._held
+        self._c = self.law.integrate(held, self._c, c_dot, neighbour_xi, h, self.substeps)
         self._held = None
-
-    def _record(self, ev: CPFEvaluation) -> dict[str, float | np.ndarray]:
-        c, gains = self.c, self.law.gains
-        V3 = lyapunov_V3(
-            ev.z1, ev.z2, self._M,
-            self._true_current - c[2:4], self._true_phi_u - c[4:8],
-            gains.Sigma, gains.Gamma,
-        )
-        return {
-            "eta_d": ev.eta_d, "z1": ev.z1, "z2": ev.z2,
-            "gamma": c[0], "gamma_dot": c[1], "xi": ev.xi, "zeta": ev.zeta, "mu": ev.mu,
-            "nu_c_hat": c[2:4], "phi_hat": c[4:8], "V3": V3,
-        }

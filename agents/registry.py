@@ -7,7 +7,7 @@ as a whole each tick (cooperation errors, composite Lyapunov functions).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
@@ -25,6 +25,12 @@ class FleetEvaluator(Protocol):
 
     def evaluate(self, records: Mapping[str, Mapping[str, float | np.ndarray]]) -> dict[str, float | np.ndarray]:
         """Fleet-wide quantities of one tick from every vessel's record (in vessel order)."""
+        ...
+
+    def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
+        """`evaluate` for records packed into one flat sequence, vessel i's field f at
+        `values[where[i][f]]`: the fleet record flat in `fields` order, bit for bit what
+        `evaluate` gives. The orchestrator's per-tick path, so it builds no dicts."""
         ...
 
 

@@ -3,13 +3,15 @@
 It is sans-IO (it never touches a network): a transport hands it the neighbours' messages of a
 tick and carries its message and record away. The same object therefore runs in-process and
 inside a Zenoh agent process, which is what makes the two bit-identical.
+
+Between the plant's output buffer and the record's bytes everything is plain floats: with
+several agents sharing a core, numpy's per-call overhead on 3-vectors would dominate a tick.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping, Sequence
-
-import numpy as np
 
 from agents.control_law import ControlLaw
 from cosim.plant import VESSEL_INPUTS, VESSEL_OUTPUTS, Plant
@@ -49,33 +51,41 @@ class VesselAgent:
         self.step_size = step_size
         self.final_tick = final_tick
         self.start_time = start_time
+        # Record = outputs, tau, the law's record, then each in-neighbour's message (record_fields).
         self.layout = RecordLayout(record_fields(law.record_fields, self.in_neighbours, law.message_size))
-        self._outputs = np.array(plant.outputs(), dtype=float)
-        self._held_inputs = np.zeros(len(VESSEL_INPUTS))
+        self._message = struct.Struct(f"<{law.message_size}d")
+        self._outputs: list[float] = plant.outputs().tolist()
+        self._held_inputs: Sequence[float] = (0.0,) * len(VESSEL_INPUTS)
 
     def time_of(self, tick: int) -> float:
         # Multiplying (not accumulating) keeps every tick's time exact and transport-independent.
         return self.start_time + tick * self.step_size
 
     def message(self, tick: int) -> bytes:
-        return np.asarray(self.law.message(), dtype="<f8").tobytes()
+        return self._message.pack(*self.law.message())
 
     def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
         t = self.time_of(tick)
-        received = [np.frombuffer(inbox[source], dtype="<f8") for source in self.in_neighbours]
+        try:
+            received = [self._message.unpack(inbox[source]) for source in self.in_neighbours]
+        except struct.error:
+            raise ValueError(self._bad_message(inbox)) from None
         tau, law_record = self.law.control(t, self._outputs, received)
-        record: dict[str, float | np.ndarray] = dict(zip(VESSEL_OUTPUTS, self._outputs))
-        record["tau"] = tau
-        record.update(law_record)
-        record.update({received_field(s): m for s, m in zip(self.in_neighbours, received)})
-        self._held_inputs = np.array(tau, dtype=float)
-        return self.layout.encode(record)
+        self._held_inputs = tau
+        flat = [*self._outputs, *tau, *law_record]
+        for message in received:
+            flat += message
+        return self.layout.pack(flat)
+
+    def _bad_message(self, inbox: Mapping[str, bytes]) -> str:
+        sizes = ", ".join(f"{source}: {len(inbox[source])}" for source in self.in_neighbours)
+        return f"{self.vessel_id}: messages must be {self._message.size} bytes, got ({sizes})"
 
     def advance(self, tick: int) -> None:
         """Step plant and law over [t_k, t_k+1] with the inputs of tick k held; the last tick is
         only recorded."""
         if tick < self.final_tick:
-            self._outputs[:] = self.plant.step(self.time_of(tick), self.step_size, self._held_inputs)
+            self._outputs = self.plant.step(self.time_of(tick), self.step_size, self._held_inputs).tolist()
             self.law.advance(self.step_size)
 
     def close(self) -> None:

@@ -4,6 +4,9 @@ Goal: 6000 steps x 3 vessels in about two seconds (>= 3000 steps/s) with a flush
 Baseline, timed in the same run: the same vessel records JSON-encoded and written by the plain
 mcap Writer in its default 1 MiB chunks, without the Foxglove channels or per-step flushes.
 The ratio says what the Foxglove scene, the network channels and crash safety cost.
+
+Both ways into the log are timed: `write_step` (records as dicts) and `write_packed_step`
+(records as flat floats, the orchestrator's per-tick path), which must write the same bytes.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ VESSELS = ("v1", "v2", "v3")
 EDGES = (("v1", "v2"), ("v2", "v1"), ("v2", "v3"), ("v3", "v2"))
 FIELDS = {"x": 1, "y": 1, "psi": 1, "u_r": 1, "v_r": 1, "r": 1, "tau": 3, "z1": 3,
           "gamma": 1, "xi": 1, "zeta": 1, "nu_c_hat": 2, "phi_hat": 4}
+FLEET_FIELDS = {"theta": 2, "V_c": 1}
 DT = 0.1
 
 
@@ -40,17 +44,51 @@ def make_steps() -> list[tuple[float, dict, dict, list]]:
     return steps
 
 
+def writer_arguments() -> dict:
+    circle = np.column_stack((np.cos(np.linspace(0, 2 * np.pi, 181)), np.sin(np.linspace(0, 2 * np.pi, 181))))
+    return {
+        "run_id": "bench", "scenario_name": "bench", "scenario_yaml": "name: bench\n", "seed": 0,
+        "vessel_ids": VESSELS, "edges": EDGES, "vessel_fields": FIELDS, "fleet_fields": FLEET_FIELDS,
+        "paths": {vessel_id: 30.0 * circle for vessel_id in VESSELS},
+    }
+
+
 def time_run_log(path: Path, steps: list) -> float:
     path.unlink(missing_ok=True)  # the writer never overwrites a log
-    circle = np.column_stack((np.cos(np.linspace(0, 2 * np.pi, 181)), np.sin(np.linspace(0, 2 * np.pi, 181))))
     start = time.perf_counter()
-    with RunLogWriter(
-        path, run_id="bench", scenario_name="bench", scenario_yaml="name: bench\n", seed=0,
-        vessel_ids=VESSELS, edges=EDGES, vessel_fields=FIELDS, fleet_fields={"theta": 2, "V_c": 1},
-        paths={vessel_id: 30.0 * circle for vessel_id in VESSELS},
-    ) as log:
+    with RunLogWriter(path, **writer_arguments()) as log:
         for tick, (t, vessels, fleet, edges) in enumerate(steps):
             log.write_step(tick, t, vessels, fleet, edges)
+    return time.perf_counter() - start
+
+
+def pack(fields: dict[str, int], records: list[dict]) -> list[float]:
+    flat: list[float] = []
+    for record in records:
+        for name, length in fields.items():
+            value = record[name]
+            flat += [value] if length == 1 else value.tolist()
+    return flat
+
+
+def packed_steps(steps: list) -> list[tuple[float, list, list, list, int]]:
+    """The steps as the orchestrator hands them over: flat floats, edges in the log's order."""
+    packed = []
+    for tick, (t, vessels, fleet, edges) in enumerate(steps):
+        values = {(source, destination): value for source, destination, _, value in edges}
+        packed.append((
+            t, pack(FIELDS, [vessels[vessel_id] for vessel_id in VESSELS]), pack(FLEET_FIELDS, [fleet]),
+            [values[edge] for edge in EDGES], max(tick - 1, 0),
+        ))
+    return packed
+
+
+def time_packed_run_log(path: Path, steps: list) -> float:
+    path.unlink(missing_ok=True)
+    start = time.perf_counter()
+    with RunLogWriter(path, **writer_arguments()) as log:
+        for tick, (t, vessels, fleet, edges, tick_sent) in enumerate(steps):
+            log.write_packed_step(tick, t, vessels, fleet, edges, tick_sent)
     return time.perf_counter() - start
 
 
@@ -73,20 +111,27 @@ def time_baseline(path: Path, steps: list) -> float:
 
 def main() -> None:
     steps = make_steps()
+    packed = packed_steps(steps)
     with tempfile.TemporaryDirectory() as tmp:
-        run_log = Path(tmp) / "run.mcap"
+        run_log, packed_log = Path(tmp) / "run.mcap", Path(tmp) / "packed.mcap"
         ours = min(time_run_log(run_log, steps) for _ in range(3))
+        ours_packed = min(time_packed_run_log(packed_log, packed) for _ in range(3))
         baseline = min(time_baseline(Path(tmp) / "baseline.mcap", steps) for _ in range(3))
         start = time.perf_counter()
         loaded = load_run(run_log)
         read_time = time.perf_counter() - start
         size_mb = run_log.stat().st_size / 1e6
+        same_bytes = packed_log.read_bytes() == run_log.read_bytes()
     assert len(loaded.ticks) == STEPS
-    print(f"run log write: {STEPS} steps x {len(VESSELS)} vessels in {ours:.2f} s = {STEPS / ours:,.0f} steps/s "
+    assert same_bytes, "write_packed_step and write_step wrote different logs"
+    print(f"run log write_step: {STEPS} steps x {len(VESSELS)} vessels in {ours:.2f} s = {STEPS / ours:,.0f} steps/s "
           f"(flush every step, {size_mb:.1f} MB)")
+    print(f"run log write_packed_step: {ours_packed:.2f} s = {STEPS / ours_packed:,.0f} steps/s "
+          f"({1e6 * ours_packed / STEPS:.0f} us/step; the same bytes)")
     print(f"baseline (plain mcap, vessel records only, 1 MiB chunks): {baseline:.2f} s = {STEPS / baseline:,.0f} steps/s")
-    print(f"ratio run log / baseline time: {ours / baseline:.2f}")
-    print(f"goal: >= 3000 steps/s -> {'met' if STEPS / ours >= 3000 else 'NOT met'}")
+    print(f"ratio run log / baseline time: write_step {ours / baseline:.2f}, write_packed_step {ours_packed / baseline:.2f}")
+    print(f"goal: >= 3000 steps/s -> {'met' if STEPS / ours_packed >= 3000 else 'NOT met'} (packed), "
+          f"{'met' if STEPS / ours >= 3000 else 'NOT met'} (write_step)")
     print(f"load_run of the same file: {read_time:.2f} s")
 
 

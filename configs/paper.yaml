@@ -109,5 +109,5 @@ transport:
 
 log:
   path: "runs/{name}-{run_id}.mcap"
-  flush_every: 1
+  flush_every: 10                  # steps per chunk: a killed run keeps every step up to its last flush
   figures: true                    # trajectories (Fig. 2) and errors (Fig. 3) next to the log

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import sys
-from array import array
-from collections.abc import Mapping
+import struct
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -22,8 +21,17 @@ class RecordLayout:
             self.slices[name] = slice(offset, offset + length)
             offset += length
         self.size = offset
+        self._struct = struct.Struct(f"<{self.size}d")
 
-    def encode(self, values: Mapping[str, float | np.ndarray]) -> bytes:
+    def pack(self, flat: Sequence[float]) -> bytes:
+        """The record of `flat`: every field's values already in layout order (the per-tick path)."""
+        try:
+            return self._struct.pack(*flat)
+        except struct.error:
+            raise ValueError(f"record of {len(flat)} values does not match its layout of {self.size}") from None
+
+    def encode(self, values: Mapping[str, float | Sequence[float] | np.ndarray]) -> bytes:
+        """The record of field name -> value (a scalar, or a vector of the field's length)."""
         flat: list[float] = []
         for name, length in self.fields.items():
             value = values[name]
@@ -36,7 +44,7 @@ class RecordLayout:
             if len(items) != length:
                 raise ValueError(f"record field {name!r} has {len(items)} values, expected {length}")
             flat.extend(items)
-        return array("d", flat).tobytes() if sys.byteorder == "little" else np.array(flat, dtype="<f8").tobytes()
+        return self.pack(flat)
 
     def decode(self, payload: bytes) -> dict[str, float | list[float]]:
         """Scalars as floats, vectors as lists of floats (what the log writes, without numpy)."""

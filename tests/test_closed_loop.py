@@ -133,3 +133,44 @@ def test_a_run_never_overwrites_a_file_and_a_bad_fmu_leaves_no_log(tmp_path) -> 
     with pytest.raises(Exception, match="not an FMU"):
         run_scenario(scenario, run_id="bad", log_path=log, figures=False)
     assert not log.exists()
+
+
+def test_agent_record_is_the_laws_evaluation_field_by_field() -> None:
+    """The agent packs its record from plain floats in layout order; decoded by field name it
+    must be exactly what the law's array API gives at the same plant and controller state."""
+    from agents.cpf.law import integrate_controller, lyapunov_V3
+    from cosim.run import build_agents, close_agents
+
+    scenario = load_scenario(PAPER_SCENARIO, ["time.duration=1"])
+    agents = {agent.vessel_id: agent for agent in build_agents(scenario)}
+    truth_current = np.array((scenario.current.u_c, scenario.current.v_c))
+    truth_phi_u = np.array(scenario.controller.truth_phi_u.values())
+    try:
+        for tick in range(3):
+            messages = {vessel_id: agent.message(tick) for vessel_id, agent in agents.items()}
+            states = {vessel_id: (agent.plant.outputs().copy(), agent.law.c) for vessel_id, agent in agents.items()}
+            for vessel_id, agent in agents.items():
+                law = agent.law.law
+                outputs, c = states[vessel_id]
+                xi = [states[j][1][0] / agents[j].law.law.R for j in agent.in_neighbours]
+                record = agent.layout.decode(agent.step(tick, {j: messages[j] for j in agent.in_neighbours}))
+                ev = law.evaluate(outputs[:3], outputs[3:], c, xi)
+                V3 = lyapunov_V3(ev.z1, ev.z2, law.model.M, truth_current - c[2:4], truth_phi_u - c[4:8],
+                                 law.gains.Sigma, law.gains.Gamma)
+                expected = {
+                    "x": outputs[0], "y": outputs[1], "psi": outputs[2],
+                    "u_r": outputs[3], "v_r": outputs[4], "r": outputs[5], "tau": ev.tau,
+                    "eta_d": ev.eta_d, "z1": ev.z1, "z2": ev.z2, "gamma": c[0], "gamma_dot": c[1],
+                    "xi": ev.xi, "zeta": ev.zeta, "mu": ev.mu, "nu_c_hat": c[2:4], "phi_hat": c[4:8],
+                    "V3": V3, **{f"rx.{j}": x_j for j, x_j in zip(agent.in_neighbours, xi)},
+                }
+                assert record.keys() == expected.keys()
+                for name, value in expected.items():
+                    assert np.array_equal(record[name], value), (tick, vessel_id, name)
+                next_c, _ = integrate_controller(law, outputs[:3], outputs[3:], c, xi, scenario.time.step)
+                agent.advance(tick)
+                assert agent.law.c.tobytes() == next_c.tobytes(), (tick, vessel_id)
+        with pytest.raises(ValueError, match=r"record of 1 values does not match its layout of \d+"):
+            agents["v1"].layout.pack([0.0])
+    finally:
+        close_agents(list(agents.values()))

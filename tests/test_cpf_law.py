@@ -377,3 +377,32 @@ def test_bad_gains_are_config_errors(change, message):
     with pytest.raises(ConfigError) as error:
         CPFGains(**{**gains, **change})
     assert str(error.value) == message
+
+
+@pytest.mark.parametrize("path_index", range(len(PATHS)))
+def test_integrate_equals_plain_rk4_of_all_eight_states_bit_for_bit(path_index):
+    """`CPFLaw.integrate` carries only (gamma, gamma_dot, nu_c_hat) through its stages, since
+    c_dot does not depend on phi_hat; the result must still be classical RK4 of the whole c."""
+    rng = np.random.default_rng(20 + path_index)
+    law = CPFLaw(PATHS[path_index], R=1.1, gains=random_gains(rng), model=PAPER_VESSEL.nominal())
+    eta, nu_r, c = random_state(rng, law, PAPER_VESSEL.phi_u)
+    neighbour_xi = [law.xi(c) + 0.7, law.xi(c) - 2.0]
+    h = 0.1
+
+    def f(y):
+        return law.evaluate(eta, nu_r, y, neighbour_xi).c_dot
+
+    for substeps in (1, 3):
+        dt, y = h / substeps, c.copy()
+        for _ in range(substeps):
+            k1 = f(y)
+            k2 = f(y + 0.5 * dt * k1)
+            k3 = f(y + 0.5 * dt * k2)
+            k4 = f(y + dt * k3)
+            y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        held = law.hold(eta, nu_r)
+        fast = law.integrate(held, c.tolist(), law.terms_held(held, c.tolist(), neighbour_xi).c_dot,
+                             neighbour_xi, h, substeps)
+        assert all(type(value) is float for value in fast)
+        assert np.array(fast).tobytes() == y.tobytes()
+        assert integrate_controller(law, eta, nu_r, c, neighbour_xi, h, substeps)[0].tobytes() == y.tobytes()

@@ -466,3 +466,163 @@ def test_a_file_cut_at_any_byte_gives_whole_steps_or_a_clear_error(tmp_path):
         if len(log.ticks):
             assert_steps_match(log, range(len(log.ticks)))
     assert kept_counts == sorted(kept_counts) and kept_counts[-1] >= 28
+
+
+# -- the orchestrator's packed path ---------------------------------------------------------
+
+# Numbers whose JSON text is easy to get wrong: exponents of one and three digits, the
+# boundaries where float.__repr__ switches to an exponent (1e-4, 1e16), [1e-5, 1e-4) and its
+# neighbours inside longer numbers (10.00001), subnormals, extremes, and -0.0.
+AWKWARD_TEXTS = (
+    1e-5, -1.234e-5, 9.999999999999999e-05, 1e-4, 0.00012, 1e-7, -3.2e-9, 1e-10, 1.5e-100, 5e-324,
+    2.2250738585072014e-308, 10.00001, -20.0000123, 0.1, 1 / 3, -0.0, 0.0, 1e15, 9999999999999998.0, 1e16,
+    1.2345678901234567e17, 1e22, 1.7976931348623157e308, 123456789.98765432, 2.0**60, 300.0,
+)
+
+
+def awkward_numbers(rng: np.random.Generator, count: int) -> list[float]:
+    """A mix of every exponent (random bits, so also NaN and infinity now and then), everyday
+    magnitudes, short decimals, and AWKWARD_TEXTS."""
+    kind = rng.integers(0, 4, count)
+    bits_drawn = rng.integers(0, 2**64, count, dtype=np.uint64).view(np.float64)
+    everyday = rng.normal(size=count) * 10.0 ** rng.uniform(-12, 18, count)
+    short = np.round(rng.normal(size=count) * 1e4) / 10.0 ** rng.integers(0, 10, count)
+    awkward = np.array(AWKWARD_TEXTS)[rng.integers(0, len(AWKWARD_TEXTS), count)]
+    return np.choose(kind, [bits_drawn, everyday, short, awkward]).tolist()
+
+
+def random_step(rng: np.random.Generator) -> tuple[dict, dict, list]:
+    def record(fields):
+        return {name: (awkward_numbers(rng, 1)[0] if length == 1 else awkward_numbers(rng, length))
+                for name, length in fields.items()}
+
+    vessels = {vessel_id: record(synthetic.VESSEL_FIELDS) for vessel_id in synthetic.VESSEL_IDS}
+    for values in vessels.values():
+        if not math.isfinite(values["psi"]):
+            values["psi"] = float("nan")  # an infinite heading has no rotation: both paths raise
+    return vessels, record(synthetic.FLEET_FIELDS), [awkward_numbers(rng, 1)[0] for _ in synthetic.EDGES]
+
+
+def packed(fields: dict[str, int], records: list[dict]) -> list[float]:
+    flat = []
+    for values in records:
+        for name, length in fields.items():
+            flat += [values[name]] if length == 1 else list(values[name])
+    return flat
+
+
+def raw_records(path: Path) -> list[tuple[str, int, int, int, bytes]]:
+    with open(path, "rb") as stream:
+        return [(channel.topic, message.log_time, message.publish_time, message.sequence, message.data)
+                for _, channel, message in make_reader(stream).iter_messages(log_time_order=False)]
+
+
+def test_packed_steps_write_the_bytes_write_step_writes(tmp_path):
+    """The same steps through write_step and write_packed_step give the same file, byte for byte,
+    for finite numbers of every kind and for non-finite ones (written as null)."""
+    rng = np.random.default_rng(2024)
+    steps = [random_step(rng) for _ in range(300)]
+    nan_step = synthetic.step(0)[1:]
+    nan_step[0]["v1"]["psi"] = float("nan")
+    nan_step[0]["v2"]["tau"] = np.array([1.0, float("inf"), -float("inf")])
+    nan_step[1]["V_c"] = float("nan")
+    steps.insert(3, nan_step[:2] + ([float("nan"), 1.0, 2.0, 3.0],))
+    edge_order = list(synthetic.EDGES)  # already the writer's edge order
+    by_dict, by_packed = tmp_path / "dict.mcap", tmp_path / "packed.mcap"
+    with RunLogWriter(**synthetic.writer_arguments(by_dict)) as log:
+        assert list(log.edges) == edge_order
+        for tick, (vessels, fleet, edges) in enumerate(steps):
+            messages = [(source, destination, tick - 1, value) for (source, destination), value in zip(edge_order, edges)]
+            log.write_step(tick, synthetic.step_time(tick), vessels, fleet, messages)
+    with RunLogWriter(**synthetic.writer_arguments(by_packed)) as log:
+        for tick, (vessels, fleet, edges) in enumerate(steps):
+            log.write_packed_step(
+                tick, synthetic.step_time(tick),
+                packed(synthetic.VESSEL_FIELDS, [vessels[vessel_id] for vessel_id in synthetic.VESSEL_IDS]),
+                packed(synthetic.FLEET_FIELDS, [fleet]), edges, tick_sent=tick - 1,
+            )
+    assert raw_records(by_packed) == raw_records(by_dict)
+    assert by_packed.read_bytes() == by_dict.read_bytes()
+    loaded = load_run(by_packed)
+    assert np.isnan(loaded.fleet["V_c"][3]) and np.isnan(loaded.edges[("v1", "v2")]["value"][3])
+
+
+def test_a_bad_packed_step_writes_nothing_of_itself(tmp_path):
+    path = tmp_path / "bad.mcap"
+    t, vessels, fleet, _ = synthetic.step(0)
+    flat = packed(synthetic.VESSEL_FIELDS, [vessels[vessel_id] for vessel_id in synthetic.VESSEL_IDS])
+    with RunLogWriter(**synthetic.writer_arguments(path)) as log:
+        log.write_packed_step(0, t, flat, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
+        with pytest.raises(ValueError, match=r"^write_packed_step: 74 vessel, 3 fleet and 4 edge values, expected 75, 3 and 4$"):
+            log.write_packed_step(1, t, flat[:-1], packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
+        with pytest.raises(ValueError, match=r"^write_packed_step: tick 0 does not follow tick 0$"):
+            log.write_packed_step(0, t, flat, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
+        turned = list(flat)
+        turned[2] = float("inf")  # v1's psi: a heading without a rotation
+        with pytest.raises(ValueError, match="^math domain error$"):
+            log.write_packed_step(1, t, turned, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
+    assert load_run(path).ticks.tolist() == [0]
+
+
+def paper_recorder_parts(tmp_path: Path, name: str):
+    from cosim.assembly import record_layouts
+    from cosim.config import load_scenario
+    from cosim.locations import CONFIGS
+    from cosim.run import law_kind, make_recorder, open_log
+
+    scenario = load_scenario(CONFIGS / "paper.yaml", ["log.figures=false"])
+    fleet = law_kind(scenario.controller.type).fleet(scenario)
+    writer = open_log(scenario, "packed-test", tmp_path / name, fleet)
+    return scenario, record_layouts(scenario), fleet, writer, make_recorder
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered in matmul:RuntimeWarning")
+def test_the_step_recorder_logs_what_decoding_every_record_would(tmp_path):
+    """The recorder's packed path against the plain one (decode each record, split off what
+    crossed each edge, evaluate the fleet from dicts, write_step): the same file, byte for byte."""
+    from agents.vessel_agent import received_field
+    from cosim.assembly import neighbour_ids
+
+    rng = np.random.default_rng(7)
+    scenario, layouts, fleet, plain_writer, make_recorder = paper_recorder_parts(tmp_path, "plain.mcap")
+    ticks = []
+    for _ in range(200):
+        records = {}
+        for vessel_id, layout in layouts.items():
+            numbers = iter(awkward_numbers(rng, layout.size))
+            records[vessel_id] = layout.encode(
+                {name: np.array([next(numbers) for _ in range(length)]) for name, length in layout.fields.items()}
+            )
+        ticks.append(records)
+    in_neighbours = {vessel.id: neighbour_ids(scenario, vessel) for vessel in scenario.resolved_vessels()}
+    with plain_writer:
+        for tick, records in enumerate(ticks):
+            decoded = {vessel_id: layouts[vessel_id].decode(records[vessel_id]) for vessel_id in layouts}
+            edges = [(source, target, tick, decoded[target].pop(received_field(source)))
+                     for target in decoded for source in in_neighbours[target]]
+            plain_writer.write_step(tick, tick * scenario.time.step, decoded, fleet.evaluate(decoded), edges)
+    _, _, _, packed_writer, _ = paper_recorder_parts(tmp_path, "packed.mcap")
+    with packed_writer:
+        recorder = make_recorder(scenario, packed_writer, None, fleet)
+        for tick, records in enumerate(ticks):
+            recorder(tick, records)
+    assert recorder.ticks_done == len(ticks)
+    assert raw_records(tmp_path / "packed.mcap") == raw_records(tmp_path / "plain.mcap")
+    assert (tmp_path / "packed.mcap").read_bytes() == (tmp_path / "plain.mcap").read_bytes()
+
+
+def test_the_step_recorder_rejects_records_that_do_not_fit(tmp_path):
+    from cosim.records import RecordLayout
+    from cosim.step_recorder import StepRecorder
+
+    scenario, layouts, fleet, writer, make_recorder = paper_recorder_parts(tmp_path, "run.mcap")
+    with writer:
+        recorder = make_recorder(scenario, writer, None, fleet)
+        records = {vessel_id: bytes(8 * layout.size) for vessel_id, layout in layouts.items()}
+        records["v2"] = records["v2"][:-8]
+        with pytest.raises(ValueError, match=f"^record of {layouts['v2'].size - 1} values does not match its layout of {layouts['v2'].size}$"):
+            recorder(0, records)
+        short = dict(layouts)
+        short["v3"] = RecordLayout({name: length for name, length in layouts["v3"].fields.items() if name != "mu"})
+        with pytest.raises(ValueError, match=r"^vessel 'v3': record fields \{.*\} do not match the logged fields and what it receives, \{.*'mu': 1.*\}$"):
+            StepRecorder(recorder.vessel_ids, short, recorder.in_neighbours, fleet, writer, lambda tick: 0.1 * tick)

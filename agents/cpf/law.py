@@ -28,6 +28,8 @@ __all__ = [
     "CPFEvaluation",
     "CPFGains",
     "CPFLaw",
+    "CPFTerms",
+    "HeldPlant",
     "NominalModel",
     "composite_Vc",
     "cooperation_error",
@@ -35,6 +37,7 @@ __all__ = [
     "initial_estimates",
     "integrate_controller",
     "lyapunov_V3",
+    "lyapunov_V3_floats",
 ]
 
 CONTROLLER_STATE_NAMES = (
@@ -107,7 +110,7 @@ class CPFEvaluation(NamedTuple):
     eta_d: np.ndarray   # (3,) desired pose at gamma
 
 
-class _Terms(NamedTuple):
+class CPFTerms(NamedTuple):
     """CPFEvaluation's content as plain floats (tuples), before any array is made."""
 
     tau: tuple[float, float, float]
@@ -120,7 +123,17 @@ class _Terms(NamedTuple):
     mu: float
     rho: tuple[float, float, float]
     pi: tuple[float, float, float, float]
-    eta_d: np.ndarray
+    eta_d: tuple[float, float, float]
+
+
+# The plant sample of one tick as the law reads it: (x, y, psi, u, v, r, cos psi, sin psi,
+# |u|u, u v, u r, |r|r), the last four being Phi_u's non-zero entries. Made once per tick by
+# `CPFLaw.hold` and shared by the force and every RK4 stage of the controller state.
+HeldPlant = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
+
+
+def _floats(values: Sequence[float] | np.ndarray) -> Sequence[float]:
+    return values.tolist() if isinstance(values, np.ndarray) else values
 
 
 class CPFLaw:
@@ -132,7 +145,7 @@ class CPFLaw:
         self.gains = gains
         self.model = model
         self.v_d = self.R * gains.v_L
-        # Plain floats for the per-component arithmetic of `_terms`.
+        # Plain floats for the per-component arithmetic of `_law`.
         self._K1 = tuple(gains.K1.tolist())
         self._K2 = tuple(gains.K2.tolist())
         self._Sigma_xy = tuple(gains.Sigma[:2].tolist())
@@ -141,8 +154,9 @@ class CPFLaw:
         self._phi_k = (model.X_u, model.N_r)
         self._d, self._b = gains.d, gains.b
         self._e_over_R = gains.e / self.R
+        self._path_at = path.evaluate_flat
 
-    def xi(self, c: np.ndarray) -> float:
+    def xi(self, c: Sequence[float] | np.ndarray) -> float:
         """xi = gamma / R: the only quantity a vessel sends to its neighbours."""
         return float(c[0]) / self.R
 
@@ -152,6 +166,16 @@ class CPFLaw:
         """c(0) with the vessel already at its desired path speed (gamma_dot = R v_L)."""
         return np.array((gamma, self.v_d, nu_c_hat[0], nu_c_hat[1], *phi_hat), dtype=float)
 
+    @staticmethod
+    def hold(eta: Sequence[float] | np.ndarray, nu_r: Sequence[float] | np.ndarray) -> HeldPlant:
+        """The plant sample (eta, nu_r) with what the law derives from it alone (see HeldPlant)."""
+        return CPFLaw.hold_floats(*_floats(eta), *_floats(nu_r))
+
+    @staticmethod
+    def hold_floats(x: float, y: float, psi: float, u: float, v: float, r: float) -> HeldPlant:
+        """`hold` from the six plant outputs as plain floats."""
+        return (x, y, psi, u, v, r, math.cos(psi), math.sin(psi), abs(u) * u, u * v, u * r, abs(r) * r)
+
     def evaluate(
         self,
         eta: np.ndarray,
@@ -160,77 +184,106 @@ class CPFLaw:
         neighbour_xi: Sequence[float],
     ) -> CPFEvaluation:
         """tau and c_dot at plant state (eta, nu_r), controller state c, neighbours' xi_j."""
-        q = self._terms(eta, nu_r, c, neighbour_xi)
+        q = self.terms(eta, nu_r, c, neighbour_xi)
         return CPFEvaluation(
             tau=np.array(q.tau), c_dot=np.array(q.c_dot), z1=np.array(q.z1), z2=np.array(q.z2),
             alpha=np.array(q.alpha), xi=q.xi, zeta=q.zeta, mu=q.mu, rho=np.array(q.rho),
-            pi=np.array(q.pi), eta_d=q.eta_d,
+            pi=np.array(q.pi), eta_d=np.array(q.eta_d),
         )
 
-    def rates(self, eta: np.ndarray, nu_r: np.ndarray, c: Sequence[float], neighbour_xi: Sequence[float]) -> list[float]:
-        """c_dot alone: what the controller's integrator needs at its inner stages."""
-        return self._terms(eta, nu_r, c, neighbour_xi).c_dot
+    def terms(
+        self,
+        eta: Sequence[float] | np.ndarray,
+        nu_r: Sequence[float] | np.ndarray,
+        c: Sequence[float] | np.ndarray,
+        neighbour_xi: Sequence[float],
+    ) -> CPFTerms:
+        """What `evaluate` gives, as plain floats."""
+        return self.terms_held(self.hold(eta, nu_r), _floats(c), neighbour_xi)
 
-    def _terms(self, eta: Sequence[float], nu_r: Sequence[float], c: Sequence[float], neighbour_xi: Sequence[float]) -> _Terms:
-        """Sections 5 and 6 written out per component (J, S, C, Phi expanded by hand).
+    def terms_held(self, held: HeldPlant, c: Sequence[float], neighbour_xi: Sequence[float]) -> CPFTerms:
+        """`terms` at a plant sample already held by `hold`; c a sequence of 8 floats."""
+        gamma, gamma_dot, a, b, *phi_hat = c
+        return self._law(held, gamma, gamma_dot, a, b, neighbour_xi, phi_hat)
 
-        Vectors here are 3-tuples of floats: the law runs for every vessel at every RK4 stage,
-        and numpy's per-call overhead on 3-vectors would cost several times the arithmetic.
+    def integrate(
+        self,
+        held: HeldPlant,
+        c: Sequence[float],
+        c_dot: Sequence[float],
+        neighbour_xi: Sequence[float],
+        h: float,
+        substeps: int = 1,
+    ) -> list[float]:
+        """c(t + h) by classical RK4 of the held system (see `integrate_controller`), plain floats.
+
+        c_dot must be the rates at (held, c, neighbour_xi), as `terms_held` gave them. The
+        stages carry only (gamma, gamma_dot, nu_c_hat): c_dot does not depend on phi_hat, which
+        enters tau alone.
+        """
+        law = self._law
+        dt = h / substeps
+        half = 0.5 * dt
+        sixth = dt / 6.0
+        x = list(c)
+        k1 = c_dot
+        for step in range(substeps):
+            g, gd, a, b = x[:4]
+            if step:
+                k1 = law(held, g, gd, a, b, neighbour_xi, None)
+            k2 = law(held, g + half * k1[0], gd + half * k1[1], a + half * k1[2], b + half * k1[3], neighbour_xi, None)
+            k3 = law(held, g + half * k2[0], gd + half * k2[1], a + half * k2[2], b + half * k2[3], neighbour_xi, None)
+            k4 = law(held, g + dt * k3[0], gd + dt * k3[1], a + dt * k3[2], b + dt * k3[3], neighbour_xi, None)
+            x = [xi + sixth * (p + 2.0 * q + 2.0 * s + w) for xi, p, q, s, w in zip(x, k1, k2, k3, k4)]
+        return x
+
+    def _law(
+        self,
+        held: HeldPlant,
+        gamma: float,
+        gamma_dot: float,
+        a: float,
+        b: float,
+        neighbour_xi: Sequence[float],
+        phi_hat: Sequence[float] | None,
+    ) -> CPFTerms | list[float]:
+        """Sections 5 and 6 written out per component (J, S, C, Phi expanded by hand), at
+        c = (gamma, gamma_dot, nu_c_hat = (a, b), phi_hat). With phi_hat None it stops at c_dot
+        (what the RK4 stages need): phi_hat enters only tau.
+
+        Plain floats, one name per component: the law runs for every vessel at every RK4
+        stage, and numpy's per-call overhead on 3-vectors would cost several times the arithmetic.
         """
         K1u, K1v, K1r = self._K1
-        K2u, K2v, K2r = self._K2
         m_u, m_v, I_r = self._m
         v_d = self.v_d
-        gamma, gamma_dot, a, b, ph0, ph1, ph2, ph3 = c.tolist() if isinstance(c, np.ndarray) else c
-        eta_d, d1, d2 = self.path.evaluate(gamma)
-        (xd, yd, psid), (d1x, d1y, d1p), (d2x, d2y, d2p) = eta_d.tolist(), d1.tolist(), d2.tolist()
-        x, y, psi = eta.tolist() if isinstance(eta, np.ndarray) else eta
-        u, v, r = nu_r.tolist() if isinstance(nu_r, np.ndarray) else nu_r
-        cs, sn = math.cos(psi), math.sin(psi)
+        x, y, psi, u, v, r, cs, sn, uu, uv, ur, rr = held  # uu = |u|u, uv = u v, ur = u r, rr = |r|r
+        xd, yd, psid, d1x, d1y, d1p, d2x, d2y, d2p = self._path_at(gamma)  # eta_d, eta_d', eta_d''
 
         # z1 = J^T (eta - eta_d), heading difference wrapped (J^T w = (c w0 + s w1, -s w0 + c w1, w2)).
         ex, ey = x - xd, y - yd
-        z1 = (cs * ex + sn * ey, -sn * ex + cs * ey, wrap_angle(psi - psid))
+        z1u, z1v, z1r = cs * ex + sn * ey, -sn * ex + cs * ey, wrap_angle(psi - psid)
         # drift = J^T (nu_c_hat - eta_d' v_d); alpha = -drift - K1 z1; z2 = nu_r - alpha.
         wx, wy = a - d1x * v_d, b - d1y * v_d
-        drift = (cs * wx + sn * wy, -sn * wx + cs * wy, -d1p * v_d)
-        alpha = (-drift[0] - K1u * z1[0], -drift[1] - K1v * z1[1], -drift[2] - K1r * z1[2])
-        z2 = (u - alpha[0], v - alpha[1], r - alpha[2])
-        Mz2 = (m_u * z2[0], m_v * z2[1], I_r * z2[2])
+        drift_u, drift_v, drift_r = cs * wx + sn * wy, -sn * wx + cs * wy, -d1p * v_d
+        alpha_u, alpha_v, alpha_r = -drift_u - K1u * z1u, -drift_v - K1v * z1v, -drift_r - K1r * z1r
+        z2u, z2v, z2r = u - alpha_u, v - alpha_v, r - alpha_r
+        Mz2u, Mz2v, Mz2r = m_u * z2u, m_v * z2v, I_r * z2r
         # rho = J (z1 + K1 M z2); pi = Phi_u^T z2.
-        w0, w1 = z1[0] + K1u * Mz2[0], z1[1] + K1v * Mz2[1]
-        rho = (cs * w0 - sn * w1, sn * w0 + cs * w1, z1[2] + K1r * Mz2[2])
-        pi = (abs(u) * u * z2[0], u * v * z2[1], u * r * z2[1], abs(r) * r * z2[2])
+        w0, w1 = z1u + K1u * Mz2u, z1v + K1v * Mz2v
+        rho = (cs * w0 - sn * w1, sn * w0 + cs * w1, z1r + K1r * Mz2r)
+        pi = (uu * z2u, uv * z2v, ur * z2v, rr * z2r)
         # Adaptation (18a, 18b as rates of the estimates); Sigma's third entry is 0.
         Su, Sv = self._Sigma_xy
-        nu_c_hat_dot = (Su * rho[0], Sv * rho[1])
+        na, nb = Su * rho[0], Sv * rho[1]  # nu_c_hat_dot
         G0, G1, G2, G3 = self._Gamma
-        phi_hat_dot = (G0 * pi[0], G1 * pi[1], G2 * pi[2], G3 * pi[3])
-        # sigma = -K1 (nu_r - r S z1 + J^T nu_c_hat) + r S drift - J^T nu_c_hat_dot, S w = (-w1, w0, 0).
-        na, nb = nu_c_hat_dot
-        sigma = (
-            -K1u * (u + r * z1[1] + cs * a + sn * b) - r * drift[1] - (cs * na + sn * nb),
-            -K1v * (v - r * z1[0] - sn * a + cs * b) + r * drift[0] - (-sn * na + cs * nb),
-            -K1r * r,
-        )
         # alpha^gamma = K1 J^T eta_d' + J^T eta_d'' v_d.
-        alpha_g = (
-            K1u * (cs * d1x + sn * d1y) + (cs * d2x + sn * d2y) * v_d,
-            K1v * (-sn * d1x + cs * d1y) + (-sn * d2x + cs * d2y) * v_d,
-            K1r * d1p + d2p * v_d,
-        )
-        # tau = -z1 - K2 z2 + C nu_r - Phi_k phi_k - Phi_u phi_hat + M (sigma + alpha^gamma v_d).
-        X_u, N_r = self._phi_k
-        tau = (
-            -z1[0] - K2u * z2[0] - m_v * r * v - X_u * u - abs(u) * u * ph0 + m_u * (sigma[0] + alpha_g[0] * v_d),
-            -z1[1] - K2v * z2[1] + m_u * r * u - u * v * ph1 - u * r * ph2 + m_v * (sigma[1] + alpha_g[1] * v_d),
-            -z1[2] - K2r * z2[2] - N_r * r - abs(r) * r * ph3 + I_r * (sigma[2] + alpha_g[2] * v_d),
-        )
+        ag_u = K1u * (cs * d1x + sn * d1y) + (cs * d2x + sn * d2y) * v_d
+        ag_v = K1v * (-sn * d1x + cs * d1y) + (-sn * d2x + cs * d2y) * v_d
+        ag_r = K1r * d1p + d2p * v_d
         # mu = -(eta_d')^T J z1 - (alpha^gamma)^T M z2.
-        J_z1 = (cs * z1[0] - sn * z1[1], sn * z1[0] + cs * z1[1], z1[2])
-        mu = -(d1x * J_z1[0] + d1y * J_z1[1] + d1p * J_z1[2]) - (
-            alpha_g[0] * Mz2[0] + alpha_g[1] * Mz2[1] + alpha_g[2] * Mz2[2]
-        )
+        Jz1_x, Jz1_y = cs * z1u - sn * z1v, sn * z1u + cs * z1v
+        mu = -(d1x * Jz1_x + d1y * Jz1_y + d1p * z1r) - (ag_u * Mz2u + ag_v * Mz2v + ag_r * Mz2r)
 
         # Section 6, eq. 24: neighbours summed in the caller's order (deterministic).
         xi = gamma / self.R
@@ -239,8 +292,28 @@ class CPFLaw:
         for xi_j in neighbour_xi:
             disagreement += xi - xi_j
         u_coop = -self._d * mu - self._b * zeta - self._e_over_R * disagreement
-        c_dot = [gamma_dot, u_coop, *nu_c_hat_dot, *phi_hat_dot]
-        return _Terms(tau, c_dot, z1, z2, alpha, xi, zeta, mu, rho, pi, eta_d)
+        # c_dot = (gamma_dot, u, nu_c_hat_dot, phi_hat_dot = Gamma pi).
+        c_dot = [gamma_dot, u_coop, na, nb, G0 * pi[0], G1 * pi[1], G2 * pi[2], G3 * pi[3]]
+        if phi_hat is None:
+            return c_dot
+
+        # sigma = -K1 (nu_r - r S z1 + J^T nu_c_hat) + r S drift - J^T nu_c_hat_dot, S w = (-w1, w0, 0).
+        sigma_u = -K1u * (u + r * z1v + cs * a + sn * b) - r * drift_v - (cs * na + sn * nb)
+        sigma_v = -K1v * (v - r * z1u - sn * a + cs * b) + r * drift_u - (-sn * na + cs * nb)
+        sigma_r = -K1r * r
+        # tau = -z1 - K2 z2 + C nu_r - Phi_k phi_k - Phi_u phi_hat + M (sigma + alpha^gamma v_d).
+        K2u, K2v, K2r = self._K2
+        X_u, N_r = self._phi_k
+        ph0, ph1, ph2, ph3 = phi_hat
+        tau = (
+            -z1u - K2u * z2u - m_v * r * v - X_u * u - uu * ph0 + m_u * (sigma_u + ag_u * v_d),
+            -z1v - K2v * z2v + m_u * r * u - uv * ph1 - ur * ph2 + m_v * (sigma_v + ag_v * v_d),
+            -z1r - K2r * z2r - N_r * r - rr * ph3 + I_r * (sigma_r + ag_r * v_d),
+        )
+        return CPFTerms(
+            tau, c_dot, (z1u, z1v, z1r), (z2u, z2v, z2r), (alpha_u, alpha_v, alpha_r),
+            xi, zeta, mu, rho, pi, (xd, yd, psid),
+        )
 
 
 def integrate_controller(
@@ -267,39 +340,46 @@ def integrate_controller(
     """
     if start is None:
         start = law.evaluate(eta, nu_r, c, neighbour_xi)
-    dt = h / substeps
-    x = [float(value) for value in c]
-    for step in range(substeps):
-        k1 = start.c_dot.tolist() if step == 0 else law.rates(eta, nu_r, x, neighbour_xi)
-        k2 = law.rates(eta, nu_r, [xi + 0.5 * dt * ki for xi, ki in zip(x, k1)], neighbour_xi)
-        k3 = law.rates(eta, nu_r, [xi + 0.5 * dt * ki for xi, ki in zip(x, k2)], neighbour_xi)
-        k4 = law.rates(eta, nu_r, [xi + dt * ki for xi, ki in zip(x, k3)], neighbour_xi)
-        x = [xi + (dt / 6.0) * (a + 2.0 * b + 2.0 * c_ + d) for xi, a, b, c_, d in zip(x, k1, k2, k3, k4)]
+    x = law.integrate(
+        law.hold(eta, nu_r), [float(value) for value in c], start.c_dot.tolist(), neighbour_xi, h, substeps
+    )
     return np.array(x), start
 
 
 def lyapunov_V3(
-    z1: np.ndarray,
-    z2: np.ndarray,
-    M: np.ndarray,
-    nu_c_tilde: np.ndarray,
-    phi_tilde: np.ndarray,
-    Sigma: np.ndarray,
-    Gamma: np.ndarray,
+    z1: Sequence[float] | np.ndarray,
+    z2: Sequence[float] | np.ndarray,
+    M: Sequence[Sequence[float]] | np.ndarray,
+    nu_c_tilde: Sequence[float] | np.ndarray,
+    phi_tilde: Sequence[float] | np.ndarray,
+    Sigma: Sequence[float] | np.ndarray,
+    Gamma: Sequence[float] | np.ndarray,
 ) -> float:
     """Eq. 16: V3 = 1/2 z1'z1 + 1/2 z2'M z2 + 1/2 nu_c_tilde' Sigma^+ nu_c_tilde
     + 1/2 phi_tilde' Gamma^-1 phi_tilde, the path-following Lyapunov function of one vessel.
 
     nu_c_tilde = nu_c - nu_c_hat has 2 components; Sigma^+ inverts Sigma's first two entries.
-    Plain floats: it is logged for every vessel at every tick.
     """
-    a1, a2, a3 = np.asarray(z1, dtype=float).tolist()
-    b1, b2, b3 = np.asarray(z2, dtype=float).tolist()
-    (m11, m12, m13), (m21, m22, m23), (m31, m32, m33) = np.asarray(M, dtype=float).tolist()
-    n1, n2 = np.asarray(nu_c_tilde, dtype=float).tolist()
-    s1, s2 = np.asarray(Sigma, dtype=float).tolist()[:2]
-    p1, p2, p3, p4 = np.asarray(phi_tilde, dtype=float).tolist()
-    g1, g2, g3, g4 = np.asarray(Gamma, dtype=float).tolist()
+    return lyapunov_V3_floats(*(_floats(a) for a in (z1, z2, M, nu_c_tilde, phi_tilde, Sigma, Gamma)))
+
+
+def lyapunov_V3_floats(
+    z1: Sequence[float],
+    z2: Sequence[float],
+    M: Sequence[Sequence[float]],
+    nu_c_tilde: Sequence[float],
+    phi_tilde: Sequence[float],
+    Sigma: Sequence[float],
+    Gamma: Sequence[float],
+) -> float:
+    """`lyapunov_V3` on plain floats (M as rows): it is logged for every vessel at every tick."""
+    a1, a2, a3 = z1
+    b1, b2, b3 = z2
+    (m11, m12, m13), (m21, m22, m23), (m31, m32, m33) = M
+    n1, n2 = nu_c_tilde
+    s1, s2 = Sigma[0], Sigma[1]
+    p1, p2, p3, p4 = phi_tilde
+    g1, g2, g3, g4 = Gamma
     kinetic = (
         b1 * (m11 * b1 + m12 * b2 + m13 * b3)
         + b2 * (m21 * b1 + m22 * b2 + m23 * b3)

@@ -18,6 +18,8 @@ import numpy as np
 from cosim.errors import ConfigError
 
 PathPoint = tuple[np.ndarray, np.ndarray, np.ndarray]
+# (x_d, y_d, psi_d, x_d', y_d', psi_d', x_d'', y_d'', psi_d''): a PathPoint flattened to floats.
+PathFloats = tuple[float, float, float, float, float, float, float, float, float]
 
 
 class Path(ABC):
@@ -26,8 +28,17 @@ class Path(ABC):
     length: float
 
     @abstractmethod
+    def evaluate_flat(self, gamma: float) -> PathFloats:
+        """(eta_d, eta_d', eta_d'') at gamma as nine plain floats.
+
+        The law reads the path at every RK4 stage of every vessel and tick; three small numpy
+        arrays per reading would cost more than the geometry itself.
+        """
+
     def evaluate(self, gamma: float) -> PathPoint:
         """(eta_d, eta_d', eta_d'') at gamma, each of shape (3,) ordered (x, y, psi)."""
+        point = self.evaluate_flat(gamma)
+        return np.array(point[:3]), np.array(point[3:6]), np.array(point[6:])
 
     def polyline(self, n: int, end: float | None = None) -> np.ndarray:
         """n points (x, y) from gamma = 0 to `end` (default: the path's length), for drawing."""
@@ -51,14 +62,12 @@ class Line(Path):
         self.start = (float(start[0]), float(start[1]))
         self.heading = float(heading)
         self.length = math.inf if length == math.inf else _positive("line length", length)
-        self._tangent = np.array((math.cos(self.heading), math.sin(self.heading), 0.0))
-        self._zero = np.zeros(3)
+        self._tangent = (math.cos(self.heading), math.sin(self.heading))
 
-    def evaluate(self, gamma: float) -> PathPoint:
+    def evaluate_flat(self, gamma: float) -> PathFloats:
         x0, y0 = self.start
-        t = self._tangent
-        eta_d = np.array((x0 + gamma * t[0], y0 + gamma * t[1], self.heading))
-        return eta_d, self._tangent.copy(), self._zero.copy()
+        c, s = self._tangent
+        return (x0 + gamma * c, y0 + gamma * s, self.heading, c, s, 0.0, 0.0, 0.0, 0.0)
 
 
 class Arc(Path):
@@ -79,17 +88,21 @@ class Arc(Path):
         self.sweep = float(sweep)
         self.direction = 1.0 if sweep > 0.0 else -1.0
         self.length = self.radius * abs(self.sweep)
+        # What does not depend on gamma: the heading's quarter turn from the radius and its
+        # constant rate psi_d' = s / rho.
+        self._quarter_turn = self.direction * math.pi / 2
+        self._psi_d1 = self.direction / self.radius
 
-    def evaluate(self, gamma: float) -> PathPoint:
+    def evaluate_flat(self, gamma: float) -> PathFloats:
         rho, s = self.radius, self.direction
         angle = self.start_angle + s * gamma / rho
         c, sn = math.cos(angle), math.sin(angle)
-        eta_d = np.array(
-            (self.center[0] + rho * c, self.center[1] + rho * sn, angle + s * math.pi / 2)
+        x0, y0 = self.center
+        return (
+            x0 + rho * c, y0 + rho * sn, angle + self._quarter_turn,
+            -s * sn, s * c, self._psi_d1,
+            -c / rho, -sn / rho, 0.0,
         )
-        eta_d1 = np.array((-s * sn, s * c, s / rho))
-        eta_d2 = np.array((-c / rho, -sn / rho, 0.0))
-        return eta_d, eta_d1, eta_d2
 
 
 class Circle(Arc):
@@ -133,8 +146,8 @@ class PathSequence(Path):
         self.segments = tuple(segments)
         self._offsets = [0.0]  # heading shift (whole turns) applied to each segment
         for index in range(1, len(segments)):
-            previous_end = self._segment_point(index - 1, segments[index - 1].length)[0]
-            start = segments[index].evaluate(0.0)[0]
+            previous_end = self._segment_point(index - 1, segments[index - 1].length)
+            start = segments[index].evaluate_flat(0.0)
             gap = math.hypot(start[0] - previous_end[0], start[1] - previous_end[1])
             if gap > tolerance:
                 raise ConfigError(
@@ -154,25 +167,28 @@ class PathSequence(Path):
         for segment in self.segments[:-1]:
             self._starts.append(self._starts[-1] + segment.length)
         self.length = self._starts[-1] + self.segments[-1].length
-        self._head = self._segment_point(0, 0.0)
+        self._head = self._end_pose(self._segment_point(0, 0.0))
         last = len(self.segments) - 1
-        self._tail = self._segment_point(last, self.segments[last].length) if math.isfinite(
+        self._tail = self._end_pose(self._segment_point(last, self.segments[last].length)) if math.isfinite(
             self.length
         ) else None
 
-    def _segment_point(self, index: int, local_gamma: float) -> PathPoint:
-        eta_d, eta_d1, eta_d2 = self.segments[index].evaluate(local_gamma)
-        eta_d[2] += self._offsets[index]
-        return eta_d, eta_d1, eta_d2
+    def _segment_point(self, index: int, local_gamma: float) -> PathFloats:
+        x, y, psi, *derivatives = self.segments[index].evaluate_flat(local_gamma)
+        return (x, y, psi + self._offsets[index], *derivatives)
 
     @staticmethod
-    def _tangent_extension(end: PathPoint, distance: float) -> PathPoint:
-        eta_end = end[0]
-        c, s = math.cos(eta_end[2]), math.sin(eta_end[2])
-        eta_d = np.array((eta_end[0] + distance * c, eta_end[1] + distance * s, eta_end[2]))
-        return eta_d, np.array((c, s, 0.0)), np.zeros(3)
+    def _end_pose(point: PathFloats) -> tuple[float, float, float, float, float]:
+        """(x, y, psi, cos psi, sin psi) at an end, for the tangent beyond it."""
+        x, y, psi = point[:3]
+        return x, y, psi, math.cos(psi), math.sin(psi)
 
-    def evaluate(self, gamma: float) -> PathPoint:
+    @staticmethod
+    def _tangent_extension(end: tuple[float, float, float, float, float], distance: float) -> PathFloats:
+        x, y, psi, c, s = end
+        return (x + distance * c, y + distance * s, psi, c, s, 0.0, 0.0, 0.0, 0.0)
+
+    def evaluate_flat(self, gamma: float) -> PathFloats:
         if gamma < 0.0:
             return self._tangent_extension(self._head, gamma)
         if self._tail is not None and gamma > self.length:

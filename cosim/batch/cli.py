@@ -8,7 +8,6 @@ from pathlib import Path
 from rich.console import Console
 
 from cosim.batch.loading import load_batch
-from cosim.batch.runner import run_batch, select_cases
 
 
 def _positive(text: str) -> int:
@@ -46,6 +45,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def batch_command(args: argparse.Namespace) -> int:
+    from cosim.batch.runner import run_batch, select_cases  # pandas and Dask: only when a batch runs
+
     console = Console(stderr=True)
     batch = load_batch(args.file, args.overrides)
     result = run_batch(

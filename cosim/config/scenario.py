@@ -210,7 +210,7 @@ class LogSpec(StrictModel):
     """Where the MCAP log goes: relative to the working directory of the run."""
 
     path: Text = "runs/{name}-{run_id}.mcap"
-    flush_every: PositiveInt = 1
+    flush_every: PositiveInt = 10
     figures: Flag = True
 
     @field_validator("path")
