@@ -471,8 +471,8 @@ def test_a_file_cut_at_any_byte_gives_whole_steps_or_a_clear_error(tmp_path):
 # -- the orchestrator's packed path ---------------------------------------------------------
 
 # Numbers whose JSON text is easy to get wrong: exponents of one and three digits, the
-# boundaries where float.__repr__ switches to an exponent (1e-4, 1e16), [1e-5, 1e-4) and its
-# neighbours inside longer numbers (10.00001), subnormals, extremes, and -0.0.
+# boundaries where the shortest text switches to an exponent (1e-4, 1e16), [1e-5, 1e-4) and
+# its neighbours inside longer numbers (10.00001), subnormals, extremes, and -0.0.
 AWKWARD_TEXTS = (
     1e-5, -1.234e-5, 9.999999999999999e-05, 1e-4, 0.00012, 1e-7, -3.2e-9, 1e-10, 1.5e-100, 5e-324,
     2.2250738585072014e-308, 10.00001, -20.0000123, 0.1, 1 / 3, -0.0, 0.0, 1e15, 9999999999999998.0, 1e16,
@@ -497,9 +497,6 @@ def random_step(rng: np.random.Generator) -> tuple[dict, dict, list]:
                 for name, length in fields.items()}
 
     vessels = {vessel_id: record(synthetic.VESSEL_FIELDS) for vessel_id in synthetic.VESSEL_IDS}
-    for values in vessels.values():
-        if not math.isfinite(values["psi"]):
-            values["psi"] = float("nan")  # an infinite heading has no rotation: both paths raise
     return vessels, record(synthetic.FLEET_FIELDS), [awkward_numbers(rng, 1)[0] for _ in synthetic.EDGES]
 
 
@@ -545,6 +542,13 @@ def test_packed_steps_write_the_bytes_write_step_writes(tmp_path):
     assert by_packed.read_bytes() == by_dict.read_bytes()
     loaded = load_run(by_packed)
     assert np.isnan(loaded.fleet["V_c"][3]) and np.isnan(loaded.edges[("v1", "v2")]["value"][3])
+    # Every finite number reads back exactly (the shortest round-trip text), the rest as NaN.
+    for vessel_id in synthetic.VESSEL_IDS:
+        for name in synthetic.VESSEL_FIELDS:
+            written = np.array([vessels[vessel_id][name] for vessels, _, _ in steps], dtype=float)
+            written[~np.isfinite(written)] = np.nan
+            read = loaded.vessels[vessel_id][name].reshape(written.shape)
+            assert np.array_equal(read, written, equal_nan=True), (vessel_id, name)
 
 
 def test_a_bad_packed_step_writes_nothing_of_itself(tmp_path):
@@ -557,11 +561,23 @@ def test_a_bad_packed_step_writes_nothing_of_itself(tmp_path):
             log.write_packed_step(1, t, flat[:-1], packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
         with pytest.raises(ValueError, match=r"^write_packed_step: tick 0 does not follow tick 0$"):
             log.write_packed_step(0, t, flat, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
-        turned = list(flat)
-        turned[2] = float("inf")  # v1's psi: a heading without a rotation
-        with pytest.raises(ValueError, match="^math domain error$"):
-            log.write_packed_step(1, t, turned, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
     assert load_run(path).ticks.tolist() == [0]
+
+
+def test_a_diverged_heading_is_logged_with_no_rotation(tmp_path):
+    """An infinite psi (a run blowing up) still logs its step: the record says null, and /tf
+    carries no rotation for that vessel rather than failing the run's last steps."""
+    path = tmp_path / "diverged.mcap"
+    t, vessels, fleet, _ = synthetic.step(0)
+    flat = packed(synthetic.VESSEL_FIELDS, [vessels[vessel_id] for vessel_id in synthetic.VESSEL_IDS])
+    flat[list(synthetic.VESSEL_FIELDS).index("psi")] = float("inf")  # v1's heading
+    with RunLogWriter(**synthetic.writer_arguments(path)) as log:
+        log.write_packed_step(0, t, flat, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
+    tf = [json.loads(data) for topic, *_, data in raw_records(path) if topic == "/tf"]
+    rotations = [transform["rotation"] for transform in tf[0]["transforms"]]
+    assert rotations[0] == {"x": 0.0, "y": 0.0, "z": None, "w": None}
+    assert all(isinstance(rotation["w"], float) for rotation in rotations[1:])
+    assert np.isnan(load_run(path).vessels["v1"]["psi"][0])
 
 
 def paper_recorder_parts(tmp_path: Path, name: str):

@@ -8,9 +8,7 @@ in `/scene/vessels` (locked to the vessel frames, so written once), the desired 
 
 from __future__ import annotations
 
-import json
 import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -57,6 +55,8 @@ def stamp(log_time_ns: int) -> Message:
 def heading_quaternion(psi: float) -> Message:
     """Rotation about z by psi, as the unit quaternion (x, y, z, w)."""
     half = 0.5 * psi
+    if not math.isfinite(half):  # a diverged run: no rotation to draw (written as null)
+        return {"x": 0.0, "y": 0.0, "z": math.nan, "w": math.nan}
     return {"x": 0.0, "y": 0.0, "z": math.sin(half), "w": math.cos(half)}
 
 
@@ -68,22 +68,6 @@ def frame_transform(timestamp: Message, parent: str, child: str, x: float, y: fl
         "translation": {"x": x, "y": y, "z": 0.0},
         "rotation": heading_quaternion(psi),
     }
-
-
-def frame_transforms_template(parent: str, children: Sequence[str]) -> str:
-    """The compact JSON of `{"transforms": [frame_transform(...) per child]}` as a %-format with
-    a %s per number: sec, nsec, x, y, then the rotation's z and w, for each child in turn.
-
-    `/tf` is written every step; filling in a template spares building and encoding its dicts.
-    """
-    parent_text = json.dumps(parent).replace("%", "%%")
-    transforms = [
-        '{"timestamp":{"sec":%s,"nsec":%s},"parent_frame_id":' + parent_text
-        + ',"child_frame_id":' + json.dumps(child).replace("%", "%%")
-        + ',"translation":{"x":%s,"y":%s,"z":0.0},"rotation":{"x":0.0,"y":0.0,"z":%s,"w":%s}}'
-        for child in children
-    ]
-    return '{"transforms":[' + ",".join(transforms) + "]}"
 
 
 def vessel_entity(timestamp: Message, vessel_frame: str, vessel_id: str, color: Message) -> Message:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
+import orjson
 import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
@@ -84,8 +85,8 @@ class _Collector:
 
     def message(self, topic: str, record: Message) -> None:
         try:
-            decoded = json.loads(record.data)
-        except ValueError as error:
+            decoded = orjson.loads(record.data)
+        except orjson.JSONDecodeError as error:
             raise CosimError(f"{self.path}: unreadable message on {topic} at log time {record.log_time} ns") from error
         self.by_topic.setdefault(topic, []).append(decoded)
 

@@ -10,9 +10,6 @@ a killed run leaves a file whose linear scan recovers every step up to the last 
 from __future__ import annotations
 
 import json
-import math
-import operator
-import re
 import signal
 import threading
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -24,9 +21,8 @@ from types import FrameType, TracebackType
 from typing import Any
 
 import numpy as np
-import pydantic_core
+import orjson
 from mcap.writer import CompressionType, Writer
-from pydantic_core import core_schema
 
 from cosim import __version__
 from cosim.errors import CosimError
@@ -46,32 +42,18 @@ _UNBOUNDED_CHUNK = 2**62
 # per chunk (zstd shrinks them a little more but costs ~20 % more write time per step).
 _COMPRESSION = CompressionType.LZ4
 
-_encoder = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
-
 Value = float | np.ndarray
 Record = Mapping[str, Value]
 
 
-def _finite_or_null(item: Any) -> Any:
-    if isinstance(item, float):
-        return item if math.isfinite(item) else None
-    if isinstance(item, dict):
-        return {key: _finite_or_null(value) for key, value in item.items()}
-    if isinstance(item, list):
-        return [_finite_or_null(value) for value in item]
-    return item
+def _to_json(message: Mapping[str, Any]) -> bytes:
+    """Compact JSON (orjson: every step's messages pass here, ten times faster than json).
 
-
-def _to_json(message: dict[str, Any]) -> bytes:
-    """Compact JSON; float repr round-trips float64 exactly.
-
-    JSON has no NaN or infinity (and Foxglove's parser rejects them), so a non-finite value
-    is written as null; the reader turns null back into NaN.
+    Floats are written with the shortest digits that round-trip float64 exactly. JSON has no
+    NaN or infinity (and Foxglove's parser rejects them): a non-finite value is written as
+    null, and the reader turns null back into NaN.
     """
-    try:
-        return _encoder.encode(message).encode()
-    except ValueError:
-        return _encoder.encode(_finite_or_null(message)).encode()
+    return orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 def _field_value(owner: str, name: str, length: int, value: Value) -> float | list[float]:
@@ -85,124 +67,22 @@ def _field_value(owner: str, name: str, length: int, value: Value) -> float | li
     return array.tolist()
 
 
-def _record_format(fields: Mapping[str, int], tick_slot: str, number_slot: str) -> str:
-    """A record's compact JSON as a %-format: the tick, the time, then every field's numbers."""
-    parts = ['{"tick":', tick_slot, ',"t":', number_slot]
-    for name, length in fields.items():
-        slot = number_slot if length == 1 else "[" + ",".join([number_slot] * length) + "]"
-        parts.append(f",{json.dumps(name).replace('%', '%%')}:{slot}")
-    return "".join(parts) + "}"
+Place = tuple[str, int, int]  # (field, start, stop) in a flat record; stop 0 marks a scalar
 
 
-# pydantic_core's JSON writer gives every finite float the shortest digits that round-trip, as
-# float.__repr__ (and so json) does, and the same text, except in two ranges: a one-digit
-# exponent ("1e-7" where repr writes "1e-07") and magnitudes in [1e-5, 1e-4), written without
-# an exponent ("0.00001234" where repr writes "1.234e-05"). Both are rewritten here.
-_NO_EXPONENT_E05 = re.compile(rb"0\.0000([1-9])(\d*)")
+def _places(fields: Mapping[str, int]) -> list[Place]:
+    return [
+        (name, start, 0 if length == 1 else start + length)
+        for (name, length), start in zip(fields.items(), accumulate(fields.values(), initial=0))
+    ]
 
 
-def _two_digit_exponents(text: bytes) -> bytes:
-    """1e-7 -> 1e-07 in a JSON array of numbers (a find loop: exponents are few, and memchr
-    beats a regular expression's scan of the whole step)."""
-    pieces = []
-    start = 0
-    at = text.find(b"e")
-    while at >= 0:
-        if text[at + 3] in b",]":  # e, sign, one digit, end of the number
-            pieces += (text[start : at + 2], b"0")
-            start = at + 2
-        at = text.find(b"e", at + 3)
-    if not pieces:
-        return text
-    pieces.append(text[start:])
-    return b"".join(pieces)
-
-
-def _with_exponent_e05(match: re.Match[bytes]) -> bytes:
-    if match.string[match.start() - 1] in b"0123456789.":  # inside a longer number, e.g. 10.00001
-        return match.group()
-    first, rest = match.groups()
-    return first + (b"." + rest if rest else b"") + b"e-05"
-
-
-# A number of each shape the text of a float takes, to check the rewriting above once against
-# float.__repr__ itself (a pydantic_core that formats differently turns the packed path off).
-_PROBE_FLOATS = (
-    0.0, -0.0, 1.0, 0.1, 1 / 3, -300.0, 10.00001, 1e-4, -1.5e-5, 1e-5, 9.9e-6, 1e-7, 1.234e-10, 5e-324,
-    2.2250738585072014e-308, 1e15, 9999999999999998.0, 1e16, -1.5e17, 1e22, 1.7976931348623157e308,
-)
-
-
-class _NumberTexts:
-    """Each number of a packed step as the JSON text `_to_json` writes for it, ~10x faster than
-    float.__repr__: a step's numbers are most of what the orchestrator spends per tick.
-
-    The step's first `ints` numbers are integers, the rest floats; a typed serializer skips
-    pydantic's type inference.
-    """
-
-    def __init__(self, ints: int) -> None:
-        items = [core_schema.int_schema()] * ints + [core_schema.float_schema()]
-        schema = core_schema.tuple_schema(items, variadic_item_index=ints)
-        self._serializer = pydantic_core.SchemaSerializer(schema, core_schema.CoreConfig(ser_json_inf_nan="null"))
-        self._matches_repr = True  # to run the probe through __call__
-        probe = (*range(ints), *_PROBE_FLOATS)
-        self._matches_repr = self(probe) == [str(number).encode() for number in probe]
-
-    def __call__(self, numbers: tuple[float, ...]) -> list[bytes] | None:
-        """None when a number is not finite (JSON has no NaN or infinity: the general path writes
-        null), or if this pydantic_core's text cannot be made float.__repr__'s."""
-        if not self._matches_repr:
-            return None
-        text = self._serializer.to_json(numbers)
-        if b"l" in text:  # null
-            return None
-        if b"e" in text:
-            text = _two_digit_exponents(text)
-        if b"0.0000" in text:
-            text = _NO_EXPONENT_E05.sub(_with_exponent_e05, text)
-        return text[1:-1].split(b",")
-
-
-class _RecordTemplate:
-    """A record's JSON written by one %-format: the text `_to_json` gives, several times faster.
-
-    Records are written for every vessel at every step, where json.dumps of a dict was the
-    largest cost of a run. Anything unusual (a missing field, a wrong length, a non-finite
-    value) returns None, and the caller takes the general path with its precise errors.
-    """
-
-    def __init__(self, fields: Mapping[str, int]) -> None:
-        self.fields = dict(fields)
-        self.template = _record_format(self.fields, "%d", "%r")
-
-    def encode(self, values: Record, tick: int, t: float) -> bytes | None:
-        if len(values) != len(self.fields):
-            return None
-        flat: list[float] = [t]
-        try:
-            for name, length in self.fields.items():
-                value = values[name]
-                if length == 1:
-                    flat.append(float(value))
-                    continue
-                items = value.tolist() if isinstance(value, np.ndarray) else [float(item) for item in value]
-                if len(items) != length:
-                    return None
-                flat.extend(items)
-        except (KeyError, TypeError, ValueError):
-            return None
-        if not math.isfinite(sum(flat)):
-            return None
-        return (self.template % (tick, *flat)).encode()
-
-
-def _fields_of(fields: Mapping[str, int], flat: Sequence[float]) -> dict[str, float | list[float]]:
-    """Flat values as a record: scalars as floats, vectors as lists (as `RecordLayout.decode` gives)."""
-    record: dict[str, float | list[float]] = {}
-    for (name, length), start in zip(fields.items(), accumulate(fields.values(), initial=0)):
-        record[name] = flat[start] if length == 1 else list(flat[start : start + length])
-    return record
+def _message(head: dict[str, Any], places: Sequence[Place], flat: Sequence[float], offset: int) -> dict[str, Any]:
+    """`head` followed by a record's fields, read from `flat` at `offset`."""
+    message = dict(head)
+    for name, start, stop in places:
+        message[name] = flat[offset + start] if stop == 0 else flat[offset + start : offset + stop]
+    return message
 
 
 def _stop_exception(signum: int) -> BaseException:
@@ -223,75 +103,6 @@ class _VesselChannels:
 class _EdgeChannel:
     rank: int
     channel: int
-
-
-class _PackedStep:
-    """A whole step's messages from its numbers in one flat tuple, by one %-format.
-
-    The tuple is [tick, sec, nsec, tick_sent, t, vessel values..., fleet values..., edge values...,
-    sin(psi/2) per vessel..., cos(psi/2) per vessel...]; every number is formatted once
-    (`_NumberTexts`) and the template picks each message's numbers. Messages come out
-    separated by newlines, which compact JSON never contains.
-    """
-
-    TICK, SEC, NSEC, TICK_SENT, T = range(5)
-    HEAD = 5
-    _texts = _NumberTexts(ints=4)  # tick, sec, nsec and tick_sent
-
-    def __init__(
-        self,
-        vessels: Sequence[_VesselChannels],
-        vessel_fields: Mapping[str, int],
-        fleet_fields: Mapping[str, int],
-        edge_count: int,
-        payload_length: int,
-    ) -> None:
-        count = len(vessels)
-        self.record_length = sum(vessel_fields.values())
-        self.vessel_length = count * self.record_length
-        self.fleet_length = sum(fleet_fields.values())
-        self.edge_length = edge_count * payload_length
-        fleet_start = self.HEAD + self.vessel_length
-        edge_start = fleet_start + self.fleet_length
-        sin_start = edge_start + self.edge_length
-        offsets = dict(zip(vessel_fields, accumulate(vessel_fields.values(), initial=0)))
-        record_starts = [index * self.record_length for index in range(count)]
-        self.psi_at = [start + offsets["psi"] for start in record_starts]
-
-        texts: list[str] = []
-        slots: list[int] = []
-        record = _record_format(vessel_fields, "%s", "%s")
-        for start in record_starts:
-            texts.append(record)
-            slots += [self.TICK, self.T, *range(self.HEAD + start, self.HEAD + start + self.record_length)]
-        texts.append(foxglove.frame_transforms_template(topics.WORLD_FRAME, [vessel.frame for vessel in vessels]))
-        for index, start in enumerate(record_starts):
-            x_at, y_at = (self.HEAD + start + offsets[name] for name in ("x", "y"))
-            slots += [self.SEC, self.NSEC, x_at, y_at, sin_start + index, sin_start + count + index]
-        texts.append(_record_format(fleet_fields, "%s", "%s"))
-        slots += [self.TICK, self.T, *range(fleet_start, edge_start)]
-        edge = _record_format({"tick_sent": 1, "value": payload_length}, "%s", "%s")
-        for rank in range(edge_count):
-            start = edge_start + rank * payload_length
-            texts.append(edge)
-            slots += [self.TICK, self.T, self.TICK_SENT, *range(start, start + payload_length)]
-        self.template = "\n".join(texts).encode("ascii")
-        self.pick = operator.itemgetter(*slots)
-
-    def encode(
-        self, tick: int, t: float, sec: int, nsec: int, tick_sent: int,
-        vessels: Sequence[float], fleet: Sequence[float], edges: Sequence[float],
-    ) -> list[bytes] | None:
-        """Every message of the step in writing order; None if a number is not finite."""
-        halves = [0.5 * vessels[at] for at in self.psi_at]  # as foxglove.heading_quaternion
-        try:
-            sines, cosines = list(map(math.sin, halves)), list(map(math.cos, halves))
-        except ValueError:  # an infinite heading
-            return None
-        tokens = self._texts((tick, sec, nsec, tick_sent, t, *vessels, *fleet, *edges, *sines, *cosines))
-        if tokens is None:
-            return None
-        return (self.template % self.pick(tokens)).split(b"\n")
 
 
 def _check_fields(owner: str, fields: Mapping[str, int]) -> dict[str, int]:
@@ -330,8 +141,10 @@ class RunLogWriter:
             if self._vessel_fields.get(name) != 1:
                 raise ValueError(f"vessel_fields: needs scalar field {name!r} (the pose drawn in Foxglove)")
         self._fleet_fields = _check_fields("fleet_fields", fleet_fields)
-        self._vessel_template = _RecordTemplate(self._vessel_fields)
-        self._fleet_template = _RecordTemplate(self._fleet_fields)
+        self._vessel_places = _places(self._vessel_fields)
+        self._fleet_places = _places(self._fleet_fields)
+        self._record_length = sum(self._vessel_fields.values())
+        self._fleet_length = sum(self._fleet_fields.values())
         self._edge_list = self._check_edges(edges)
         self._paths = self._check_paths(paths)
         if edge_payload_length < 1:
@@ -360,15 +173,6 @@ class RunLogWriter:
             self._mcap = Writer(self._stream, chunk_size=_UNBOUNDED_CHUNK, compression=_COMPRESSION)
             self._mcap.start(profile="", library=LIBRARY)
             self._write_preamble(run_id, scenario_name, scenario_yaml, seed)
-            self._packed = _PackedStep(
-                self._vessels, self._vessel_fields, self._fleet_fields, len(self._edge_list), self._payload_length
-            )
-            self._packed_channels = [
-                *(vessel.record_channel for vessel in self._vessels),
-                self._tf_channel,
-                self._fleet_channel,
-                *(self._edges[edge].channel for edge in self._edge_list),
-            ]
         except BaseException:
             self._closed = True
             self._stream.close()
@@ -556,35 +360,26 @@ class RunLogWriter:
         tick_sent: int,
     ) -> None:
         self._check_step("write_packed_step", tick, t)
-        packed = self._packed
-        if (len(vessels), len(fleet), len(edges)) != (packed.vessel_length, packed.fleet_length, packed.edge_length):
+        lengths = (len(self._vessels) * self._record_length, self._fleet_length, len(self._edge_list) * self._payload_length)
+        if (len(vessels), len(fleet), len(edges)) != lengths:
             raise ValueError(
                 f"write_packed_step: {len(vessels)} vessel, {len(fleet)} fleet and {len(edges)} edge values,"
-                f" expected {packed.vessel_length}, {packed.fleet_length} and {packed.edge_length}"
+                f" expected {lengths[0]}, {lengths[1]} and {lengths[2]}"
             )
-        log_time = round(t * 1e9)
-        sec, nsec = divmod(log_time, 1_000_000_000)
-        messages = packed.encode(tick, t, sec, nsec, tick_sent, vessels, fleet, edges)
-        if messages is None:  # a value that is not finite (JSON null): the general path writes it
-            self._write_step(tick, t, *self._unpack(vessels, fleet, edges, tick_sent))
-            return
-        self._add_step(tick, log_time, zip(self._packed_channels, messages))
-
-    def _unpack(
-        self, vessels: Sequence[float], fleet: Sequence[float], edges: Sequence[float], tick_sent: int
-    ) -> tuple[dict[str, Record], Record, list[tuple[str, str, int, Value]]]:
-        """A packed step as `write_step` takes it."""
-        length = self._packed.record_length
-        records = {
-            vessel_id: _fields_of(self._vessel_fields, vessels[index * length : (index + 1) * length])
-            for index, vessel_id in enumerate(self._vessel_ids)
-        }
-        payload = {"value": self._payload_length}
-        messages = [
-            (source, destination, tick_sent, _fields_of(payload, edges[rank * payload["value"] :])["value"])
-            for rank, (source, destination) in enumerate(self._edge_list)
+        head = {"tick": tick, "t": t}
+        records = [
+            _message(head, self._vessel_places, vessels, index * self._record_length)
+            for index in range(len(self._vessels))
         ]
-        return records, _fields_of(self._fleet_fields, fleet), messages
+        edge_head = {"tick": tick, "t": t, "tick_sent": tick_sent}
+        value = [("value", 0, 0 if self._payload_length == 1 else self._payload_length)]
+        edge_messages = [
+            (self._edges[edge].channel, _message(edge_head, value, edges, rank * self._payload_length))
+            for rank, edge in enumerate(self._edge_list)
+        ]
+        log_time = round(t * 1e9)
+        fleet_message = _message(head, self._fleet_places, fleet, 0)
+        self._add_step(tick, log_time, self._encode_step(log_time, records, fleet_message, edge_messages))
 
     def _check_step(self, caller: str, tick: int, t: float) -> None:
         if self._closed:
@@ -605,29 +400,14 @@ class RunLogWriter:
         self._check_step("write_step", tick, t)
         if len(vessels) != len(self._vessels):
             raise ValueError(f"write_step: records for {sorted(vessels)}, expected {self._vessel_ids}")
-        log_time = round(t * 1e9)
-        stamp = foxglove.stamp(log_time)
-
-        # Encode the whole step before adding any of it, so a bad record leaves no half step.
-        payloads: list[tuple[int, bytes]] = []
-        transforms = []
+        records = []
         for vessel in self._vessels:
             values = vessels.get(vessel.vessel_id)
             if values is None:
                 raise ValueError(f"write_step: no record for vessel {vessel.vessel_id!r}")
-            encoded = self._vessel_template.encode(values, tick, t)
-            if encoded is None:
-                encoded = _to_json(self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t))
-            payloads.append((vessel.record_channel, encoded))
-            pose = (float(values["x"]), float(values["y"]), float(values["psi"]))
-            transforms.append(foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, *pose))
-        payloads.append((self._tf_channel, _to_json({"transforms": transforms})))
-        encoded = self._fleet_template.encode(fleet, tick, t)
-        if encoded is None:
-            encoded = _to_json(self._record("fleet", self._fleet_fields, fleet, tick, t))
-        payloads.append((self._fleet_channel, encoded))
-
-        edge_payloads = []
+            records.append(self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t))
+        fleet_message = self._record("fleet", self._fleet_fields, fleet, tick, t)
+        ranked = []
         for source, destination, tick_sent, value in edge_messages:
             edge = self._edges.get((source, destination))
             if edge is None:
@@ -639,11 +419,32 @@ class RunLogWriter:
                 "tick_sent": int(tick_sent),
                 "value": _field_value(owner, "value", self._payload_length, value),
             }
-            edge_payloads.append((edge.rank, message["tick_sent"], edge.channel, _to_json(message)))
-        edge_payloads.sort(key=lambda item: item[:2])
-        payloads.extend((channel, data) for _, _, channel, data in edge_payloads)
+            ranked.append((edge.rank, message["tick_sent"], edge.channel, message))
+        ranked.sort(key=lambda item: item[:2])
+        log_time = round(t * 1e9)
+        edge_payloads = [(channel, message) for _, _, channel, message in ranked]
+        self._add_step(tick, log_time, self._encode_step(log_time, records, fleet_message, edge_payloads))
 
-        self._add_step(tick, log_time, payloads)
+    def _encode_step(
+        self,
+        log_time: int,
+        records: Sequence[Mapping[str, Any]],
+        fleet: Mapping[str, Any],
+        edge_messages: Sequence[tuple[int, Mapping[str, Any]]],
+    ) -> list[tuple[int, bytes]]:
+        """A step's messages in writing order: per vessel its record, every vessel's transform
+        in one message, the fleet record, then the edge messages (channel, message) in edge
+        order. Encoded whole before any is added, so a failure leaves no half step."""
+        stamp = foxglove.stamp(log_time)
+        payloads = [(vessel.record_channel, _to_json(record)) for vessel, record in zip(self._vessels, records)]
+        transforms = [
+            foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, record["x"], record["y"], record["psi"])
+            for vessel, record in zip(self._vessels, records)
+        ]
+        payloads.append((self._tf_channel, _to_json({"transforms": transforms})))
+        payloads.append((self._fleet_channel, _to_json(fleet)))
+        payloads += [(channel, _to_json(message)) for channel, message in edge_messages]
+        return payloads
 
     def _add_step(self, tick: int, log_time: int, payloads: Iterable[tuple[int, bytes]]) -> None:
         add = self._mcap.add_message
