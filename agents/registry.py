@@ -38,8 +38,8 @@ class FleetEvaluator(Protocol):
 class LawKind:
     record_fields: Mapping[str, int]
     message_size: int
-    build: Callable[["Scenario", int], ControlLaw]
-    fleet: Callable[["Scenario"], FleetEvaluator]
+    build: Callable[[Scenario, int], ControlLaw]
+    fleet: Callable[[Scenario], FleetEvaluator]
 
 
 def law_kind(name: str) -> LawKind:

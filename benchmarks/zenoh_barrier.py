@@ -19,6 +19,7 @@ import time
 from collections.abc import Mapping, Sequence
 
 import zenoh
+from process_cpu import TickMeter
 
 from cosim.distributed import free_loopback_ports
 from cosim.transport.keys import RunKeys
@@ -66,8 +67,8 @@ def _agent_process(agent: BareAgent, run_id: str, settings: ZenohSettings) -> No
     run_agent(agent, RunKeys(settings.prefix, run_id), settings, start_timeout=60.0, tick_timeout=60.0)
 
 
-def bare_barrier_rate(n_agents: int, topology_edges: Edges, ticks: int, *, zenoh_mode: str = "peer") -> float:
-    """Ticks per second of `ticks` bare barrier ticks with one process per agent on loopback.
+def bare_barrier(n_agents: int, topology_edges: Edges, ticks: int, *, zenoh_mode: str = "peer") -> TickMeter:
+    """Rate and CPU per tick of `ticks` bare barrier ticks with one process per agent on loopback.
 
     `topology_edges` are directed (source, target) agent indices. zenoh_mode "peer" builds the
     mesh (agents listen and connect to the orchestrator, gossip does the rest); "router" makes
@@ -92,14 +93,14 @@ def bare_barrier_rate(n_agents: int, topology_edges: Edges, ticks: int, *, zenoh
         else:
             settings = ZenohSettings(mode="client", connect=[router])
         processes.append(spawn.Process(target=_agent_process, args=(agent, run_id, settings), daemon=True))
-    stamps: list[float] = []
+    meter = TickMeter(last_tick=ticks - 1)
     try:
         for process in processes:
             process.start()
         run_orchestrator(
             vessels, RunKeys("cosim", run_id), ZenohSettings(mode="peer" if zenoh_mode == "peer" else "router",
                                                            listen=[router]),
-            ticks=ticks, on_records=lambda tick, records: stamps.append(time.perf_counter()), start_timeout=60.0,
+            ticks=ticks, on_records=meter, start_timeout=60.0,
         )
     finally:
         for process in processes:
@@ -107,7 +108,7 @@ def bare_barrier_rate(n_agents: int, topology_edges: Edges, ticks: int, *, zenoh
             if process.is_alive():
                 process.kill()
                 process.join(timeout=5)
-    return (ticks - 1) / (stamps[-1] - stamps[0])
+    return meter
 
 
 def _echo_process(ping: str, pong: str, alive: str, listen: str) -> None:
@@ -169,9 +170,11 @@ def main() -> None:
     cases = [("line", 3, line_edges(3)), ("ring", 8, ring_edges(8))]
     for mode in ("peer", "router"):
         for name, n, edges in cases:
-            rate = bare_barrier_rate(n, edges, args.ticks, zenoh_mode=mode)
+            meter = bare_barrier(n, edges, args.ticks, zenoh_mode=mode)
+            rate = meter.rate()
             print(f"bare barrier, {n} agents on a {name}, {mode:6s} topology: {rate:7.0f} ticks/s"
-                  f"  = {baseline / rate:4.1f} ping-pong round trips per tick")
+                  f"  = {baseline / rate:4.1f} ping-pong round trips per tick,"
+                  f" {1e6 * meter.cpu_per_tick():5.0f} us of CPU per tick")
 
 
 if __name__ == "__main__":

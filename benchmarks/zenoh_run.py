@@ -5,6 +5,8 @@ ring (configs/ring8.yaml), each a full co-simulation (FMU plants, CPF law, MCAP 
 `cosim agent` process per vessel, timed from the first to the last logged tick; beside each,
 the bare barrier (clock -> states -> records, no physics, no log) with the same number of agent
 processes and the same graph, timed in the same run. Goal: at least 80 % of the barrier's rate.
+Beside the rates: the CPU time a tick costs all processes together, and how many cores they
+kept busy (near the machine's core count, CPU time and not message latency sets the rate).
 
     python benchmarks/zenoh_run.py [--ticks 2000]
 """
@@ -12,30 +14,31 @@ processes and the same graph, timed in the same run. Goal: at least 80 % of the 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from zenoh_barrier import bare_barrier_rate  # noqa: E402
+from process_cpu import TickMeter
+from zenoh_barrier import bare_barrier
 
-from cosim.config import load_scenario  # noqa: E402
-from cosim.locations import CONFIGS  # noqa: E402
-from cosim.run import run_scenario  # noqa: E402
+from cosim.config import load_scenario
+from cosim.locations import CONFIGS
+from cosim.run import run_scenario
 
 
-def fleet_rate(config: Path, ticks: int, folder: Path) -> tuple[float, list[tuple[int, int]]]:
-    """(ticks/s of the co-simulation over Zenoh, its directed edges as vessel indices)."""
+def co_simulation(config: Path, ticks: int, folder: Path) -> tuple[TickMeter, list[tuple[int, int]]]:
+    """(rate and CPU per tick of the co-simulation over Zenoh, its directed edges as vessel indices)."""
     probe = load_scenario(config)
     scenario = load_scenario(
-        config, [f"time.duration={ticks * probe.time.step}", "transport.kind=zenoh", "log.figures=false"]
+        config, [f"time.duration={(ticks - 1) * probe.time.step}", "transport.kind=zenoh", "log.figures=false"]
     )
-    stamps: list[float] = []
-    run_scenario(scenario, log_path=folder / f"{scenario.name}.mcap", on_step=lambda tick: stamps.append(time.perf_counter()))
+    meter = TickMeter(last_tick=scenario.steps)
+    run_scenario(scenario, log_path=folder / f"{scenario.name}.mcap", on_step=meter)
     edges = [pair for a, b in scenario.edge_indices() for pair in ((a, b), (b, a))]
-    return (len(stamps) - 1) / (stamps[-1] - stamps[0]), edges
+    return meter, edges
 
 
 def main() -> None:
@@ -44,12 +47,17 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         for config in (CONFIGS / "paper.yaml", CONFIGS / "ring8.yaml"):
-            rate, edges = fleet_rate(config, args.ticks, Path(folder))
+            run, edges = co_simulation(config, args.ticks, Path(folder))
             n = len(load_scenario(config).vessels)
-            barrier = bare_barrier_rate(n, edges, args.ticks, zenoh_mode="peer")
+            barrier = bare_barrier(n, edges, args.ticks, zenoh_mode="peer")
             print(
-                f"{config.name:12s} {n} agent processes: co-simulation {rate:6.0f} ticks/s, "
-                f"bare barrier {barrier:6.0f} ticks/s, ratio {rate / barrier:5.1%} (goal >= 80 %)"
+                f"{config.name:12s} {n} agent processes: co-simulation {run.rate():6.0f} ticks/s, "
+                f"bare barrier {barrier.rate():6.0f} ticks/s, ratio {run.rate() / barrier.rate():5.1%} (goal >= 80 %)"
+            )
+            print(
+                f"{'':12s} CPU per tick, all processes: co-simulation {1e6 * run.cpu_per_tick():5.0f} us, "
+                f"bare barrier {1e6 * barrier.cpu_per_tick():5.0f} us (ratio {barrier.cpu_per_tick() / run.cpu_per_tick():5.1%}); "
+                f"cores busy: {run.cores_busy():.2f} and {barrier.cores_busy():.2f} of {os.cpu_count()}"
             )
 
 

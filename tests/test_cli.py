@@ -17,7 +17,7 @@ def test_parsing_the_command_line_loads_no_batch_machinery() -> None:
 
 
 def test_the_batch_package_still_offers_its_names() -> None:
-    import cosim.batch as batch
+    from cosim import batch
 
     assert callable(batch.run_batch) and callable(batch.load_batch)
     assert batch.Case.__module__ == "cosim.batch.cases"

@@ -45,7 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def batch_command(args: argparse.Namespace) -> int:
-    from cosim.batch.runner import run_batch, select_cases  # pandas and Dask: only when a batch runs
+    from cosim.batch.runner import (  # pandas and Dask: only when a batch runs
+        run_batch,
+        select_cases,
+    )
 
     console = Console(stderr=True)
     batch = load_batch(args.file, args.overrides)
