@@ -59,10 +59,6 @@ def netns_probe() -> str | None:
     return None
 
 
-def netns_available() -> bool:
-    return netns_probe() is None
-
-
 def require_netns() -> None:
     """Skip, saying why, where namespaces cannot be made; but fail in CI, which runs as root."""
     reason = netns_probe()

@@ -322,12 +322,8 @@ class RunLogWriter:
     ) -> None:
         """Log one lockstep step, in a fixed order: per vessel its record, every vessel's
         transform in one message, the fleet record, then the edge messages in edge order."""
-        self._busy = True
-        try:
+        with self._one_step():
             self._write_step(int(tick), float(t), vessels, fleet, edge_messages)
-        finally:
-            self._busy = False
-        self._raise_pending_stop()
 
     def write_packed_step(
         self,
@@ -343,21 +339,11 @@ class RunLogWriter:
         `vessel_ids` order, each its `vessel_fields` in order; `fleet` the `fleet_fields` in
         order; `edges` one payload per edge in `edges` order, all sent at `tick_sent` (default
         `tick`)."""
-        self._busy = True
-        try:
+        with self._one_step():
             self._write_packed_step(int(tick), float(t), vessels, fleet, edges, int(tick if tick_sent is None else tick_sent))
-        finally:
-            self._busy = False
-        self._raise_pending_stop()
 
     def _write_packed_step(
-        self,
-        tick: int,
-        t: float,
-        vessels: Sequence[float],
-        fleet: Sequence[float],
-        edges: Sequence[float],
-        tick_sent: int,
+        self, tick: int, t: float, vessels: Sequence[float], fleet: Sequence[float], edges: Sequence[float], tick_sent: int
     ) -> None:
         self._check_step("write_packed_step", tick, t)
         lengths = (len(self._vessels) * self._record_length, self._fleet_length, len(self._edge_list) * self._payload_length)
@@ -480,12 +466,8 @@ class RunLogWriter:
 
     def close(self) -> None:
         """Write the summary and footer; the file is then complete. Closing twice is harmless."""
-        self._busy = True
-        try:
+        with self._one_step():
             self._finish()
-        finally:
-            self._busy = False
-        self._raise_pending_stop()
 
     def __enter__(self) -> RunLogWriter:
         return self
@@ -514,6 +496,16 @@ class RunLogWriter:
         return f"run ended by {type(exc).__name__}: {exc}"
 
     # -- signals ----------------------------------------------------------------------------
+
+    @contextmanager
+    def _one_step(self) -> Iterator[None]:
+        """A stop signal arriving inside the block waits for its end, then stops the run."""
+        self._busy = True
+        try:
+            yield
+        finally:
+            self._busy = False
+        self._raise_pending_stop()
 
     def _on_stop_signal(self, signum: int) -> None:
         """Stop the run now, unless the writer is inside a step: then at the step's end, so

@@ -36,9 +36,6 @@ class RunKeys:
         """Directed edge source -> target: only `source` publishes here, only `target` reads."""
         return f"{self.root}/edge/{source}/{target}"
 
-    def edges_into(self, target: str) -> str:
-        return f"{self.root}/edge/*/{target}"
-
     @property
     def clock(self) -> str:
         return f"{self.root}/clock"

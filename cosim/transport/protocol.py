@@ -78,10 +78,6 @@ class TickInbox:
         self._floor = 0  # lowest tick not yet taken
         self._by_tick: dict[int, dict[str, bytes]] = {}
 
-    @property
-    def next_tick(self) -> int:
-        return self._floor
-
     def offer(self, sender: str, tick: int, payload: bytes) -> Offer:
         if sender not in self._known:
             return Offer.UNKNOWN_SENDER
