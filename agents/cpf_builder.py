@@ -8,7 +8,7 @@ from operator import itemgetter, mul, truediv
 import numpy as np
 
 from agents.cpf.graph import laplacian, laplacian_factor
-from agents.cpf.law import CPFGains, CPFLaw, composite_Vc, cooperation_error
+from agents.cpf.law import CPFGains, CPFLaw
 from agents.cpf.model import NominalModel
 from agents.cpf_controller import CPF_RECORD_FIELDS, CPFController
 from agents.registry import LawKind
@@ -42,18 +42,10 @@ class CPFFleet:
         self.e = np.array([s.e for s in settings])
         self.fields = {"theta": n - 1, "V_c": 1}
 
-    def evaluate(self, records: Mapping[str, Mapping[str, float | np.ndarray]]) -> dict[str, float | np.ndarray]:
-        values = list(records.values())
-        xi = np.array([r["xi"] for r in values])
-        zeta = np.array([r["zeta"] for r in values])
-        theta = cooperation_error(xi, self.G)
-        V_c = composite_Vc([r["V3"] for r in values], theta, zeta, self.d, self.e)
-        return {"theta": theta, "V_c": V_c}
-
     def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
-        """theta and V_c from flat values (see FleetEvaluator.packed): the products and sums of
-        cooperation_error and composite_Vc in their order, on plain floats, so the result is
-        bit-identical to `evaluate` without its conversions."""
+        """theta = G^T xi and V_c (eq. 20) from flat values (see FleetEvaluator.packed): the
+        products and sums of `cooperation_error` and `composite_Vc` in their order, on plain
+        floats, so the result is theirs bit for bit without their conversions."""
         xi_of, zeta_of, V3_of = (_getter([_scalar_at(w, name) for w in where]) for name in ("xi", "zeta", "V3"))
         G_T = self.G.T
         e = self.e.tolist()

@@ -11,8 +11,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
-import numpy as np
-
 from agents.control_law import ControlLaw
 
 if TYPE_CHECKING:
@@ -23,14 +21,10 @@ class FleetEvaluator(Protocol):
     #: fleet field name -> length
     fields: Mapping[str, int]
 
-    def evaluate(self, records: Mapping[str, Mapping[str, float | np.ndarray]]) -> dict[str, float | np.ndarray]:
-        """Fleet-wide quantities of one tick from every vessel's record (in vessel order)."""
-        ...
-
     def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
-        """`evaluate` for records packed into one flat sequence, vessel i's field f at
-        `values[where[i][f]]`: the fleet record flat in `fields` order, bit for bit what
-        `evaluate` gives. The orchestrator's per-tick path, so it builds no dicts."""
+        """A function from one tick's records, packed into one flat sequence (vessel i's field f
+        at `values[where[i][f]]`), to the fleet-wide quantities of that tick, flat in `fields`
+        order. The orchestrator's per-tick path, so it builds no dicts."""
         ...
 
 

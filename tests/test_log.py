@@ -592,6 +592,16 @@ def paper_recorder_parts(tmp_path: Path, name: str):
     return scenario, record_layouts(scenario), fleet, writer, make_recorder
 
 
+def fleet_record(decoded: dict, fleet) -> dict:
+    """theta and V_c by the law's own functions, from records decoded into dicts."""
+    from agents.cpf.law import composite_Vc, cooperation_error
+
+    records = list(decoded.values())
+    theta = cooperation_error(np.array([r["xi"] for r in records]), fleet.G)
+    zeta = np.array([r["zeta"] for r in records])
+    return {"theta": theta, "V_c": composite_Vc([r["V3"] for r in records], theta, zeta, fleet.d, fleet.e)}
+
+
 @pytest.mark.filterwarnings("ignore:overflow encountered in matmul:RuntimeWarning")
 def test_the_step_recorder_logs_what_decoding_every_record_would(tmp_path):
     """The recorder's packed path against the plain one (decode each record, split off what
@@ -616,7 +626,7 @@ def test_the_step_recorder_logs_what_decoding_every_record_would(tmp_path):
             decoded = {vessel_id: layouts[vessel_id].decode(records[vessel_id]) for vessel_id in layouts}
             edges = [(source, target, tick, decoded[target].pop(received_field(source)))
                      for target in decoded for source in in_neighbours[target]]
-            plain_writer.write_step(tick, tick * scenario.time.step, decoded, fleet.evaluate(decoded), edges)
+            plain_writer.write_step(tick, tick * scenario.time.step, decoded, fleet_record(decoded, fleet), edges)
     _, _, _, packed_writer, _ = paper_recorder_parts(tmp_path, "packed.mcap")
     with packed_writer:
         recorder = make_recorder(scenario, packed_writer, None, fleet)
