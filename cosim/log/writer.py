@@ -144,7 +144,6 @@ class RunLogWriter:
         self._vessel_places = _places(self._vessel_fields)
         self._fleet_places = _places(self._fleet_fields)
         self._record_length = sum(self._vessel_fields.values())
-        self._fleet_length = sum(self._fleet_fields.values())
         self._edge_list = self._check_edges(edges)
         self._paths = self._check_paths(paths)
         if edge_payload_length < 1:
@@ -152,6 +151,13 @@ class RunLogWriter:
         if flush_every < 1:
             raise ValueError(f"flush_every is {flush_every}, expected >= 1")
         self._payload_length = edge_payload_length
+        self._payload_places = _places({"value": edge_payload_length})
+        # Lengths of a packed step's vessel, fleet and edge values.
+        self._packed_lengths = (
+            len(self._vessel_ids) * self._record_length,
+            sum(self._fleet_fields.values()),
+            len(self._edge_list) * edge_payload_length,
+        )
         self._flush_every = flush_every
 
         self._closed = False
@@ -289,6 +295,7 @@ class RunLogWriter:
             edge: _EdgeChannel(rank=rank, channel=register(topics.edge_topic(*edge), JSON, edge_schema))
             for rank, edge in enumerate(self._edge_list)
         }
+        self._edge_channels = [self._edges[edge].channel for edge in self._edge_list]
 
         start = foxglove.stamp(0)
         entities = [
@@ -346,7 +353,7 @@ class RunLogWriter:
         self, tick: int, t: float, vessels: Sequence[float], fleet: Sequence[float], edges: Sequence[float], tick_sent: int
     ) -> None:
         self._check_step("write_packed_step", tick, t)
-        lengths = (len(self._vessels) * self._record_length, self._fleet_length, len(self._edge_list) * self._payload_length)
+        lengths = self._packed_lengths
         if (len(vessels), len(fleet), len(edges)) != lengths:
             raise ValueError(
                 f"write_packed_step: {len(vessels)} vessel, {len(fleet)} fleet and {len(edges)} edge values,"
@@ -358,10 +365,9 @@ class RunLogWriter:
             for index in range(len(self._vessels))
         ]
         edge_head = {"tick": tick, "t": t, "tick_sent": tick_sent}
-        value = [("value", 0, 0 if self._payload_length == 1 else self._payload_length)]
         edge_messages = [
-            (self._edges[edge].channel, _message(edge_head, value, edges, rank * self._payload_length))
-            for rank, edge in enumerate(self._edge_list)
+            (channel, _message(edge_head, self._payload_places, edges, rank * self._payload_length))
+            for rank, channel in enumerate(self._edge_channels)
         ]
         log_time = round(t * 1e9)
         fleet_message = _message(head, self._fleet_places, fleet, 0)
