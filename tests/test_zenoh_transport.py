@@ -280,20 +280,16 @@ def test_keys_and_settings_must_agree_on_the_prefix():
         run_agent(PAIR.agent("v1"), RunKeys("fleet", "r"), ZenohSettings())
 
 
-def test_peer_mesh_matches_in_process_bit_for_bit(processes):
+@pytest.mark.parametrize(
+    ("consensus", "name", "agent_mode", "orchestrator_mode"),
+    [(FOUR, "mesh", "peer", "peer"), (LINE, "star", "client", "router")],
+    ids=["peer mesh", "router with clients"],
+)
+def test_every_topology_matches_in_process_bit_for_bit(processes, consensus, name, agent_mode, orchestrator_mode):
     (port,) = free_loopback_ports(1)
-    agents = start_agents(processes, FOUR, "mesh", mode="peer", router_port=port)
-    history = orchestrate(FOUR, "mesh", ZenohSettings(mode="peer", listen=[endpoint(port)]), ticks=60)
-    assert_matches_references(FOUR, history, 60)
-    for process in agents.values():
-        assert wait_exit(process, timeout=10)[0] == 0
-
-
-def test_router_with_clients_matches_in_process_bit_for_bit(processes):
-    (port,) = free_loopback_ports(1)
-    agents = start_agents(processes, LINE, "star", mode="client", router_port=port)
-    history = orchestrate(LINE, "star", ZenohSettings(mode="router", listen=[endpoint(port)]), ticks=60)
-    assert_matches_references(LINE, history, 60)
+    agents = start_agents(processes, consensus, name, mode=agent_mode, router_port=port)
+    history = orchestrate(consensus, name, ZenohSettings(mode=orchestrator_mode, listen=[endpoint(port)]), ticks=60)
+    assert_matches_references(consensus, history, 60)
     for process in agents.values():
         assert wait_exit(process, timeout=10)[0] == 0
 
