@@ -7,7 +7,7 @@ from operator import itemgetter, mul, truediv
 
 import numpy as np
 
-from agents.cpf.graph import laplacian, laplacian_factor
+from agents.graph import laplacian, laplacian_factor
 from agents.cpf.law import CPFGains, CPFLaw
 from agents.cpf.model import NominalModel
 from agents.cpf_controller import CPF_RECORD_FIELDS, CPFController

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from agents.cpf.graph import topology_edges
+from agents.graph import topology_edges
 from agents.cpf.law import (
     CPFGains, CPFLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
     lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters
-from agents.cpf.paths import Circle, lawnmower
-from cosim.errors import ConfigError
+from agents.paths import Circle, lawnmower
+from agents.errors import ControllerSettingsError
 
 PAPER_GAINS = CPFGains(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
                        Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4)
@@ -374,7 +374,7 @@ def test_initial_estimates_are_off_by_exactly_the_relative_error():
 def test_bad_gains_are_config_errors(change, message):
     gains = dict(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
                  Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4)
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         CPFGains(**{**gains, **change})
     assert str(error.value) == message
 

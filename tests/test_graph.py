@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.cpf.graph import (
+from agents.graph import (
     adjacency, laplacian, laplacian_factor, neighbours, require_connected, topology_edges,
 )
-from cosim.errors import ConfigError
+from agents.errors import ControllerSettingsError
 
 HAND_WRITTEN = {
     "line": [[1, -1, 0, 0], [-1, 2, -1, 0], [0, -1, 2, -1], [0, 0, -1, 1]],
@@ -61,18 +61,18 @@ def test_theta_vanishes_exactly_when_all_xi_agree():
 
 
 def test_disconnected_graph_names_the_vessels_cut_off():
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         require_connected(5, [(0, 1), (1, 2), (3, 4)])
     assert str(error.value) == (
         "communication graph is disconnected: vessels {3, 4} cannot reach vessel 0"
     )
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         require_connected(3, [(1, 2)])
     assert str(error.value) == (
         "communication graph is disconnected: vessels {1, 2} cannot reach vessel 0"
     )
     require_connected(4, topology_edges("star", 4))
-    with pytest.raises(ConfigError, match="disconnected"):
+    with pytest.raises(ControllerSettingsError, match="disconnected"):
         laplacian_factor(laplacian(4, [(0, 1), (2, 3)]))
 
 
@@ -88,15 +88,15 @@ def test_disconnected_graph_names_the_vessels_cut_off():
     ],
 )
 def test_bad_edges_are_config_errors(edges, message):
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         laplacian(3, edges)
     assert str(error.value) == message
 
 
 def test_bad_topologies_are_config_errors():
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         topology_edges("mesh", 3)
     assert str(error.value) == "unknown topology 'mesh': expected one of line, ring, star, complete"
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         topology_edges("ring", 2)
     assert str(error.value) == "ring topology needs at least 3 vessels, got 2"

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.cpf.paths import Arc, Circle, Line, PathSequence, lawnmower
-from cosim.errors import ConfigError
+from agents.paths import Arc, Circle, Line, PathSequence, lawnmower
+from agents.errors import ControllerSettingsError
 
 STEP = 1e-4
 
@@ -121,18 +121,18 @@ def test_sequence_unwraps_a_heading_given_whole_turns_apart():
 
 
 def test_broken_sequence_is_a_config_error():
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         PathSequence([Line((0.0, 0.0), 0.0, 10.0), Line((10.0, 3.0), 0.0, 5.0)])
     assert str(error.value) == (
         "path segment 1 starts at (10.000, 3.000), 3 m from where segment 0 ends (10.000, 0.000)"
     )
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         PathSequence([Line((0.0, 0.0), 0.0, 10.0), Line((10.0, 0.0), 0.5, 5.0)])
     assert str(error.value) == (
         "path segment 1 starts with heading 0.500 rad but segment 0 ends with heading "
         "0.000 rad (difference 0.5 rad)"
     )
-    with pytest.raises(ConfigError, match="path segment 0 is unbounded"):
+    with pytest.raises(ControllerSettingsError, match="path segment 0 is unbounded"):
         PathSequence([Line((0.0, 0.0), 0.0), Line((10.0, 0.0), 0.0)])
 
 
@@ -164,13 +164,13 @@ def test_lawnmower_geometry_derivatives_and_joins(turn):
 
 
 def test_lawnmower_rejects_bad_arguments():
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         lawnmower((0.0, 0.0), 0.0, 10.0, 2.0, 3, turn="up")
     assert str(error.value) == "lawnmower turn must be 'left' or 'right', got 'up'"
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         lawnmower((0.0, 0.0), 0.0, 10.0, -2.0, 3)
     assert str(error.value) == "path lawnmower spacing must be a positive finite number, got -2.0"
-    with pytest.raises(ConfigError) as error:
+    with pytest.raises(ControllerSettingsError) as error:
         lawnmower((0.0, 0.0), 0.0, 10.0, 2.0, 0)
     assert str(error.value) == "lawnmower legs must be a positive integer, got 0"
 

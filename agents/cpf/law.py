@@ -20,8 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 from agents.cpf.model import NominalModel
-from agents.cpf.paths import Path, wrap_angle
-from cosim.errors import ConfigError
+from agents.paths import DesiredPath, wrap_angle
+from agents.errors import ControllerSettingsError
 
 __all__ = [
     "CONTROLLER_STATE_NAMES",
@@ -49,7 +49,7 @@ CONTROLLER_STATE_NAMES = (
 def _diagonal(name: str, value: Sequence[float], size: int) -> np.ndarray:
     diagonal = np.array(value, dtype=float).reshape(-1)
     if diagonal.shape != (size,) or not np.all(np.isfinite(diagonal)) or np.any(diagonal <= 0):
-        raise ConfigError(
+        raise ControllerSettingsError(
             f"CPF gain {name} must be {size} positive numbers (its diagonal), "
             f"got {np.ravel(value).tolist()!r}"
         )
@@ -60,7 +60,7 @@ def _diagonal(name: str, value: Sequence[float], size: int) -> np.ndarray:
 def _positive(label: str, value: float) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"{label} must be a positive number, got {value!r}")
+        raise ControllerSettingsError(f"{label} must be a positive number, got {value!r}")
     return value
 
 
@@ -82,7 +82,7 @@ class CPFGains:
         sigma = np.array(self.Sigma, dtype=float).reshape(-1)
         if (sigma.shape != (3,) or sigma[2] != 0.0 or not np.all(np.isfinite(sigma))
                 or np.any(sigma[:2] <= 0)):
-            raise ConfigError(
+            raise ControllerSettingsError(
                 "CPF gain Sigma must be its diagonal (s1, s2, 0) with s1, s2 > 0, "
                 f"got {np.ravel(self.Sigma).tolist()!r}"
             )
@@ -139,7 +139,7 @@ def _floats(values: Sequence[float] | np.ndarray) -> Sequence[float]:
 class CPFLaw:
     """Path-following + cooperation law of one vessel following `path` with speed factor R."""
 
-    def __init__(self, path: Path, R: float, gains: CPFGains, model: NominalModel) -> None:
+    def __init__(self, path: DesiredPath, R: float, gains: CPFGains, model: NominalModel) -> None:
         self.path = path
         self.R = _positive("CPF speed factor R", R)
         self.gains = gains

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from agents.cpf.graph import (
+from agents.graph import (
     Edge, laplacian, laplacian_factor, neighbours, require_connected, validate_edges,
 )
 from agents.cpf.law import (
@@ -28,7 +28,7 @@ from agents.cpf.law import (
     lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters, plant_rhs
-from agents.cpf.paths import Circle
+from agents.paths import Circle
 
 PLANT_STATES = 6       # eta (3), nu_r (3)
 CONTROLLER_STATES = 8  # c

@@ -24,7 +24,7 @@ from cosim.config.fields import (
     is_number,
     located,
 )
-from cosim.errors import ConfigError
+from agents.errors import ControllerSettingsError
 
 if TYPE_CHECKING:
     from cosim.config.scenario import Scenario
@@ -145,11 +145,11 @@ class CpfController(ControllerSpec):
                     f"got a list of {len(value)}",
                     ("controller", "gains", name),
                 )
-        from agents.cpf.graph import require_connected
+        from agents.graph import require_connected
 
         try:
             require_connected(count, scenario.edge_indices())
-        except ConfigError as error:
+        except ControllerSettingsError as error:
             legend = ", ".join(f"{i} = {v.id}" for i, v in enumerate(scenario.vessels))
             raise located(f"{error} (vessel numbers: {legend})", ("graph",)) from None
 

@@ -1,6 +1,6 @@
 """Desired paths as scenario data: one model per `type`, chosen by the `type` key.
 
-The geometry lives in `agents.cpf.paths`; `build_path` turns a spec into that library's
+The geometry lives in `agents.paths`; `build_path` turns a spec into that library's
 object, which is also how a scenario check finds paths that cannot exist (a sequence
 whose segments do not join).
 """
@@ -24,7 +24,7 @@ from cosim.config.fields import (
 )
 
 if TYPE_CHECKING:
-    from agents.cpf.paths import Path
+    from agents.paths import DesiredPath
 
 
 class PathSpecBase(StrictModel):
@@ -142,9 +142,9 @@ PathSpec = Annotated[SerializeAsAny[PathSpecBase], WrapValidator(_choose_path_mo
 SequencePath.model_rebuild()
 
 
-def build_path(spec: PathSpecBase) -> Path:
-    """The `agents.cpf.paths` object a spec describes (raises that library's ConfigError)."""
-    from agents.cpf import paths
+def build_path(spec: PathSpecBase) -> DesiredPath:
+    """The `agents.paths` object a spec describes (raises that library's ConfigError)."""
+    from agents import paths
 
     if isinstance(spec, CirclePath):
         return paths.Circle(spec.radius, spec.center, spec.direction == "cw", spec.start_angle)

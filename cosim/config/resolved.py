@@ -11,7 +11,7 @@ from cosim.config.fmu import CANONICAL_INPUTS, CANONICAL_OUTPUTS, BUILTIN_PREFIX
 from cosim.config.paths import PathSpecBase, build_path
 
 if TYPE_CHECKING:
-    from agents.cpf.paths import Path
+    from agents.paths import DesiredPath
     from cosim.config.scenario import InitialState
 
 
@@ -60,5 +60,5 @@ class ResolvedVessel:
     neighbours: tuple[int, ...]  # indices, sorted
     controller: Any  # what the controller spec resolved (CpfVesselSettings for "cpf")
 
-    def build_path(self) -> Path:
+    def build_path(self) -> DesiredPath:
         return build_path(self.path)

@@ -39,7 +39,7 @@ from cosim.config.merge import deep_merge
 from cosim.config.paths import PathSpec, build_path
 from cosim.config.resolved import ResolvedVessel, resolve_fmu
 from cosim.config.yaml_io import dump_yaml
-from cosim.errors import ConfigError
+from agents.errors import ControllerSettingsError
 from cosim.transport.keys import FORBIDDEN_KEY_CHARS
 
 #: Relative tolerance on duration / step being a whole number of steps.
@@ -281,18 +281,18 @@ class Scenario(StrictModel):
         for index, vessel in enumerate(self.vessels):
             try:
                 build_path(vessel.path)
-            except ConfigError as error:
+            except ControllerSettingsError as error:
                 raise located(str(error), ("vessels", index, "path")) from None
         self.controller.check_fleet(self)
         return self
 
     def _check_graph(self, ids: list[str]) -> None:
         if self.graph.edges is None:
-            from agents.cpf.graph import topology_edges
+            from agents.graph import topology_edges
 
             try:
                 topology_edges(self.graph.topology, len(ids))
-            except ConfigError as error:
+            except ControllerSettingsError as error:
                 raise located(str(error), ("graph", "topology")) from None
             return
         seen: dict[frozenset[str], int] = {}
@@ -318,7 +318,7 @@ class Scenario(StrictModel):
     def edge_indices(self) -> list[tuple[int, int]]:
         """Undirected edges as (i, j), i < j, over the order of `vessels`."""
         if self.graph.edges is None:
-            from agents.cpf.graph import topology_edges
+            from agents.graph import topology_edges
 
             return topology_edges(self.graph.topology, len(self.vessels))
         index = {vessel.id: i for i, vessel in enumerate(self.vessels)}

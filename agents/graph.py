@@ -11,16 +11,16 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from cosim.errors import ConfigError
+from agents.errors import ControllerSettingsError
 
 Edge = tuple[int, int]
 TOPOLOGIES = ("line", "ring", "star", "complete")
 
 
 def validate_edges(n: int, edges: Iterable[Sequence[int]]) -> list[Edge]:
-    """Edges as sorted pairs (i < j), in the given order; bad input raises ConfigError."""
+    """Edges as sorted pairs (i < j), in the given order; bad input raises ControllerSettingsError."""
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ConfigError(f"fleet size must be a positive integer, got {n!r}")
+        raise ControllerSettingsError(f"fleet size must be a positive integer, got {n!r}")
     normalised: list[Edge] = []
     seen: set[Edge] = set()
     for edge in edges:
@@ -28,19 +28,19 @@ def validate_edges(n: int, edges: Iterable[Sequence[int]]) -> list[Edge]:
         if len(pair) != 2 or not all(
             isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in pair
         ):
-            raise ConfigError(f"communication graph edge {pair!r} must be a pair of vessel indices")
+            raise ControllerSettingsError(f"communication graph edge {pair!r} must be a pair of vessel indices")
         i, j = int(pair[0]), int(pair[1])
         for vessel in (i, j):
             if not 0 <= vessel < n:
-                raise ConfigError(
+                raise ControllerSettingsError(
                     f"communication graph edge ({i}, {j}) names vessel {vessel}, "
                     f"but the fleet has vessels 0..{n - 1}"
                 )
         if i == j:
-            raise ConfigError(f"communication graph edge ({i}, {j}) is a self loop")
+            raise ControllerSettingsError(f"communication graph edge ({i}, {j}) is a self loop")
         key = (min(i, j), max(i, j))
         if key in seen:
-            raise ConfigError(f"communication graph edge ({i}, {j}) is listed twice")
+            raise ControllerSettingsError(f"communication graph edge ({i}, {j}) is listed twice")
         seen.add(key)
         normalised.append(key)
     return normalised
@@ -83,7 +83,7 @@ def require_connected(n: int, edges: Iterable[Sequence[int]]) -> None:
     unreachable = sorted(set(range(n)) - reached)
     if unreachable:
         names = "{" + ", ".join(str(v) for v in unreachable) + "}"
-        raise ConfigError(
+        raise ControllerSettingsError(
             f"communication graph is disconnected: vessels {names} cannot reach vessel 0"
         )
 
@@ -97,22 +97,22 @@ def laplacian_factor(L: np.ndarray) -> np.ndarray:
     eigenvalues, eigenvectors = np.linalg.eigh(L)
     n = L.shape[0]
     if n > 1 and eigenvalues[1] <= 1e-9 * max(1.0, eigenvalues[-1]):
-        raise ConfigError("communication graph is disconnected: its Laplacian has rank < n - 1")
+        raise ControllerSettingsError("communication graph is disconnected: its Laplacian has rank < n - 1")
     return eigenvectors[:, 1:] * np.sqrt(eigenvalues[1:])
 
 
 def topology_edges(name: str, n: int) -> list[Edge]:
     """Edges of a named topology over vessels 0..n-1 (star: vessel 0 is the hub)."""
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ConfigError(f"fleet size must be a positive integer, got {n!r}")
+        raise ControllerSettingsError(f"fleet size must be a positive integer, got {n!r}")
     if name == "line":
         return [(i, i + 1) for i in range(n - 1)]
     if name == "ring":
         if n < 3:
-            raise ConfigError(f"ring topology needs at least 3 vessels, got {n}")
+            raise ControllerSettingsError(f"ring topology needs at least 3 vessels, got {n}")
         return [(i, i + 1) for i in range(n - 1)] + [(0, n - 1)]
     if name == "star":
         return [(0, j) for j in range(1, n)]
     if name == "complete":
         return [(i, j) for i in range(n) for j in range(i + 1, n)]
-    raise ConfigError(f"unknown topology {name!r}: expected one of {', '.join(TOPOLOGIES)}")
+    raise ControllerSettingsError(f"unknown topology {name!r}: expected one of {', '.join(TOPOLOGIES)}")

@@ -15,14 +15,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cosim.errors import ConfigError
+from agents.errors import ControllerSettingsError
 
 PathPoint = tuple[np.ndarray, np.ndarray, np.ndarray]
 # (x_d, y_d, psi_d, x_d', y_d', psi_d', x_d'', y_d'', psi_d''): a PathPoint flattened to floats.
 PathFloats = tuple[float, float, float, float, float, float, float, float, float]
 
 
-class Path(ABC):
+class DesiredPath(ABC):
     """A planar path with its heading; `length` is math.inf for an unbounded path."""
 
     length: float
@@ -51,11 +51,11 @@ class Path(ABC):
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0.0):
-        raise ConfigError(f"path {name} must be a positive finite number, got {value!r}")
+        raise ControllerSettingsError(f"path {name} must be a positive finite number, got {value!r}")
     return value
 
 
-class Line(Path):
+class Line(DesiredPath):
     """Straight line from `start` along `heading` (rad); unbounded unless `length` is given."""
 
     def __init__(self, start: Sequence[float], heading: float, length: float = math.inf) -> None:
@@ -70,7 +70,7 @@ class Line(Path):
         return (x0 + gamma * c, y0 + gamma * s, self.heading, c, s, 0.0, 0.0, 0.0, 0.0)
 
 
-class Arc(Path):
+class Arc(DesiredPath):
     """Circular arc around `center`, starting at polar angle `start_angle` (rad, measured at
     the centre) and sweeping the signed angle `sweep` (positive: counter-clockwise).
 
@@ -84,7 +84,7 @@ class Arc(Path):
         self.radius = _positive("arc radius", radius)
         self.start_angle = float(start_angle)
         if not (math.isfinite(sweep) and sweep != 0.0):
-            raise ConfigError(f"path arc sweep must be a non-zero finite angle, got {sweep!r}")
+            raise ControllerSettingsError(f"path arc sweep must be a non-zero finite angle, got {sweep!r}")
         self.sweep = float(sweep)
         self.direction = 1.0 if sweep > 0.0 else -1.0
         self.length = self.radius * abs(self.sweep)
@@ -127,7 +127,7 @@ def wrap_angle(angle: float) -> float:
     return math.pi - (math.pi - angle) % (2 * math.pi)
 
 
-class PathSequence(Path):
+class PathSequence(DesiredPath):
     """Segments joined end to start, parameterised by total arc length.
 
     Joins must match in position and heading (within `tolerance`, m and rad); a heading that
@@ -135,12 +135,12 @@ class PathSequence(Path):
     the end, the path continues along the tangent at that end, so gamma never runs out.
     """
 
-    def __init__(self, segments: Sequence[Path], tolerance: float = 1e-6) -> None:
+    def __init__(self, segments: Sequence[DesiredPath], tolerance: float = 1e-6) -> None:
         if not segments:
-            raise ConfigError("path sequence needs at least one segment")
+            raise ControllerSettingsError("path sequence needs at least one segment")
         for index, segment in enumerate(segments[:-1]):
             if not math.isfinite(segment.length):
-                raise ConfigError(
+                raise ControllerSettingsError(
                     f"path segment {index} is unbounded but is followed by another segment"
                 )
         self.segments = tuple(segments)
@@ -150,14 +150,14 @@ class PathSequence(Path):
             start = segments[index].evaluate_flat(0.0)
             gap = math.hypot(start[0] - previous_end[0], start[1] - previous_end[1])
             if gap > tolerance:
-                raise ConfigError(
+                raise ControllerSettingsError(
                     f"path segment {index} starts at ({start[0]:.3f}, {start[1]:.3f}), "
                     f"{gap:.3g} m from where segment {index - 1} ends "
                     f"({previous_end[0]:.3f}, {previous_end[1]:.3f})"
                 )
             turn = wrap_angle(start[2] - previous_end[2])
             if abs(turn) > tolerance:
-                raise ConfigError(
+                raise ControllerSettingsError(
                     f"path segment {index} starts with heading {start[2]:.3f} rad but segment "
                     f"{index - 1} ends with heading {previous_end[2]:.3f} rad "
                     f"(difference {turn:.3g} rad)"
@@ -210,13 +210,13 @@ def lawnmower(
     so the pattern advances sideways.
     """
     if turn not in ("left", "right"):
-        raise ConfigError(f"lawnmower turn must be 'left' or 'right', got {turn!r}")
+        raise ControllerSettingsError(f"lawnmower turn must be 'left' or 'right', got {turn!r}")
     if isinstance(legs, bool) or not isinstance(legs, int) or legs < 1:
-        raise ConfigError(f"lawnmower legs must be a positive integer, got {legs!r}")
+        raise ControllerSettingsError(f"lawnmower legs must be a positive integer, got {legs!r}")
     leg_length = _positive("lawnmower leg_length", leg_length)
     radius = _positive("lawnmower spacing", spacing) / 2
     side = 1.0 if turn == "left" else -1.0
-    segments: list[Path] = [Line(origin, heading, leg_length)]
+    segments: list[DesiredPath] = [Line(origin, heading, leg_length)]
     for _ in range(legs - 1):
         end, _, _ = segments[-1].evaluate(segments[-1].length)
         x, y, psi = end
