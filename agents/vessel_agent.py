@@ -12,12 +12,34 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Mapping, Sequence
+from typing import Protocol
 
 from agents.control_law import ControlLaw
-from cosim.plant import VESSEL_INPUTS, VESSEL_OUTPUTS, Plant
-from cosim.records import RecordLayout
+from agents.records import RecordLayout
+
+# The canonical vessel signals every plant offers and every control law sees, in this order:
+# forces and moment in the body frame (N, N, N m); inertial pose (m, m, rad, psi counter-
+# clockwise from x) and body-frame velocity relative to the water (m/s, m/s, rad/s).
+VESSEL_INPUTS: tuple[str, ...] = ("tau_u", "tau_v", "tau_r")
+VESSEL_OUTPUTS: tuple[str, ...] = ("x", "y", "psi", "u_r", "v_r", "r")
 
 PLANT_FIELDS = {name: 1 for name in VESSEL_OUTPUTS} | {"tau": len(VESSEL_INPUTS)}
+
+
+class FloatVector(Protocol):
+    """A float buffer (a numpy array, say) read out as plain floats once per tick."""
+
+    def tolist(self) -> list[float]: ...
+
+
+class VesselPlant(Protocol):
+    """What the agent needs of its plant: the canonical outputs, a macro step, and release."""
+
+    def outputs(self) -> FloatVector: ...
+
+    def step(self, t: float, h: float, inputs: Sequence[float]) -> FloatVector: ...
+
+    def close(self) -> None: ...
 
 
 def received_field(source: str) -> str:
@@ -35,13 +57,13 @@ class VesselAgent:
     def __init__(
         self,
         vessel_id: str,
-        plant: Plant,
+        plant: VesselPlant,
         law: ControlLaw,
         in_neighbours: Sequence[str],
         out_neighbours: Sequence[str],
+        layout: RecordLayout,
         step_size: float,
         final_tick: int,
-        start_time: float = 0.0,
     ) -> None:
         self.vessel_id = vessel_id
         self.in_neighbours = tuple(in_neighbours)
@@ -50,16 +72,17 @@ class VesselAgent:
         self.law = law
         self.step_size = step_size
         self.final_tick = final_tick
-        self.start_time = start_time
-        # Record = outputs, tau, the law's record, then each in-neighbour's message (record_fields).
-        self.layout = RecordLayout(record_fields(law.record_fields, self.in_neighbours, law.message_size))
+        expected = record_fields(law.record_fields, self.in_neighbours, law.message_size)
+        if layout.fields != expected:
+            raise ValueError(f"{vessel_id}: record layout {layout.fields} is not the law's {expected}")
+        self.layout = layout
         self._message = struct.Struct(f"<{law.message_size}d")
         self._outputs: list[float] = plant.outputs().tolist()
         self._held_inputs: Sequence[float] = (0.0,) * len(VESSEL_INPUTS)
 
     def time_of(self, tick: int) -> float:
         # Multiplying (not accumulating) keeps every tick's time exact and transport-independent.
-        return self.start_time + tick * self.step_size
+        return tick * self.step_size
 
     def message(self, tick: int) -> bytes:
         return self._message.pack(*self.law.message())

@@ -15,7 +15,9 @@ import time
 from collections.abc import Callable
 
 from cosim.fmu.build import ensure_fmu
-from cosim.plant import VESSEL_INPUTS, VESSEL_OUTPUTS, Plant, SolverSpec, open_plant
+from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
+from cosim.plant.solver import SolverSettings
+from cosim.plant.plant import Plant, open_plant
 
 H = 0.1
 TAU = (250.0, 30.0, 12.0)
@@ -66,7 +68,7 @@ def main() -> None:
     args = parser.parse_args()
 
     fmu = ensure_fmu("vessel3dof", args.fmi)
-    with open_plant(fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface="me", solver=SolverSpec()) as plant:
+    with open_plant(fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface="me", solver=SolverSettings()) as plant:
         clock = [plant.time]
 
         def macro_step() -> None:

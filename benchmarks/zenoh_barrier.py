@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 import zenoh
 from process_cpu import TickMeter
 
-from cosim.distributed import free_loopback_ports
+from cosim.local_agents import free_loopback_ports
 from cosim.transport.keys import RunKeys
 from cosim.transport.zenoh_agent import run_agent
 from cosim.transport.zenoh_orchestrator import run_orchestrator

@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from process_cpu import TickMeter
 from zenoh_barrier import bare_barrier
 
-from cosim.config import load_scenario
+from cosim.config.loading import load_scenario
 from cosim.locations import CONFIGS
 from cosim.run import run_scenario
 

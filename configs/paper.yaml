@@ -1,8 +1,8 @@
 # The illustrative example of the paper (section 7), stated in full.
 #
 # Every value below is also the schema's default, but this file says each one explicitly so
-# that it reads as the paper's example line by line (see /work/shared/paper/NOTES.md, "The
-# paper's example (section 7), read precisely"). Units are SI throughout; angles in rad.
+# that it reads as the paper's example line by line (docs/cpf-law.md, "The paper's example").
+# Units are SI throughout; angles in rad.
 #
 #   cosim check configs/paper.yaml
 
@@ -92,12 +92,10 @@ controller:
     D: 0.01                        # D = 0.01 I3
   # What the controllers know: M = diag(m_u, m_v, I_r) and phi_k = (X_u, N_r).
   model: {m_u: 421.8, m_v: 1008.1, I_r: 690.5, X_u: -0.5, N_r: -0.26}
-  # The uncertain phi_u, never shown to the controllers: used to draw their initial
-  # estimates and to evaluate them (estimate errors, V_c).
-  truth_phi_u: {X_uu: -23.1, Y_uv: -926.0, Y_ur: 227.6, N_rr: -1764.2}
   # "initialised with a 30% error (each vehicle has an independent initialization)": every
-  # component of nu_c_hat(0) and phi_hat(0) starts 30 % above or below its true value, the
-  # sign drawn per vessel and component from the seed.
+  # component of nu_c_hat(0) and phi_hat(0) starts 30 % above or below its true value (the
+  # plant's current and its parameters X_uu, Y_uv, Y_ur, N_rr, which the controllers never
+  # see), the sign drawn per vessel and component from the seed.
   initial_estimates: {relative_error: 0.3}
 
 # One process, agents exchanging messages in memory (bit-identical to Zenoh).

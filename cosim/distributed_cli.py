@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from cosim.config import load_scenario
+from pathlib import Path
+
+from cosim.config.loading import load_scenario
+from cosim.controllers.registry import controller_type
+from cosim.errors import ConfigError
 from cosim.run_cli import add_scenario_arguments, console, print_summary
 
 
@@ -20,28 +24,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_scenario_arguments(agent)
     agent.add_argument("--vessel", required=True, help="vessel id in the scenario")
     add_zenoh_arguments(agent)
-    agent.set_defaults(handler=agent_command)
+    agent.set_defaults(handler=agent_verb)
 
     orchestrate = subparsers.add_parser("orchestrate", help="run the lockstep clock and the log of a distributed run")
     add_scenario_arguments(orchestrate)
     add_zenoh_arguments(orchestrate)
-    orchestrate.add_argument("--log", type=type(""), help="MCAP file to write (default: the scenario's log.path)")
+    orchestrate.add_argument("--log", type=Path, help="MCAP file to write (default: the scenario's log.path)")
     orchestrate.add_argument("--no-figures", action="store_true", help="skip the trajectory and error figures")
-    orchestrate.set_defaults(handler=orchestrate_command)
+    orchestrate.set_defaults(handler=orchestrate_verb)
 
 
-def agent_command(args: argparse.Namespace) -> int:
+def agent_verb(args: argparse.Namespace) -> int:
+    # lazy: the plan, the plant layer and zenoh are a second of start-up the other verbs skip
     from cosim.assembly import build_agent
-    from cosim.distributed import settings_for
-    from cosim.errors import ConfigError
+    from cosim.local_agents import zenoh_settings
+    from cosim.plan import make_plan
     from cosim.transport.zenoh_agent import run_agent
 
     scenario = load_scenario(args.scenario, args.overrides)
     ids = [v.id for v in scenario.vessels]
     if args.vessel not in ids:
         raise ConfigError(f"{args.scenario}: vessels: no vessel {args.vessel!r} (vessels: {', '.join(ids)})")
-    settings = settings_for(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
-    agent = build_agent(scenario, ids.index(args.vessel))
+    settings = zenoh_settings(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
+    agent = build_agent(make_plan(scenario), args.vessel)
     try:
         ticks = run_agent(
             agent, settings.run_keys(args.run_id), settings,
@@ -54,19 +59,18 @@ def agent_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def orchestrate_command(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from cosim.distributed import settings_for
+def orchestrate_verb(args: argparse.Namespace) -> int:
+    # lazy: the run's imports (zenoh, mcap, the plant layer) are a second of start-up
+    from cosim.local_agents import zenoh_settings
     from cosim.run import run_scenario
 
     scenario = load_scenario(args.scenario, args.overrides)
-    settings = settings_for(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
+    settings = zenoh_settings(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
     console.print(f"run {args.run_id}: waiting for agents {', '.join(v.id for v in scenario.vessels)}")
     result = run_scenario(
-        scenario, run_id=args.run_id, log_path=Path(args.log) if args.log else None,
+        scenario, run_id=args.run_id, log_path=args.log,
         figures=False if args.no_figures else None, zenoh=settings,
     )
-    print_summary(result.log, result.metrics)
+    print_summary(controller_type(scenario.controller.type), result.log, result.metrics)
     console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")
     return 0

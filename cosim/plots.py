@@ -1,7 +1,9 @@
-"""The two figures of the paper's example, drawn from a run log.
+"""Figures of a run, drawn from its log: each controller type's registry entry picks its own.
 
-Fig. 2: desired paths and actual trajectories. Fig. 3: cooperation errors theta, along-path
-speed errors zeta_i and path-following errors |z1_i| over time. Figures are built on
+Trajectories (the paper's Fig. 2: desired paths and actual trajectories) suit every controller.
+The CPF errors are the paper's Fig. 3: cooperation errors theta, along-path speed errors zeta_i
+and path-following errors |z1_i| over time; the LOS errors show cross-track errors and the
+formation spread that no one holds. Figures are built on
 matplotlib's object API with the Agg canvas (no pyplot state, no screen), so batch workers
 can draw in parallel. Vessel i keeps matplotlib's colour "Ci", as in the Foxglove scene.
 """
@@ -88,7 +90,7 @@ def plot_trajectories(log: RunLog, out: Path) -> Path:
     return _save(figure, out)
 
 
-def plot_errors(log: RunLog, out: Path) -> Path:
+def plot_cpf_errors(log: RunLog, out: Path) -> Path:
     """Paper Fig. 3: theta components, zeta_i and |z1_i| against time, in three stacked panels."""
     _require_steps(log)
     figure = Figure(figsize=(6.4, 7.2), layout="constrained")
@@ -115,4 +117,31 @@ def plot_errors(log: RunLog, out: Path) -> Path:
     z1_axes.legend(loc="upper right", fontsize="small", ncols=min(len(log.vessel_ids), 4))
     z1_axes.set_xlabel("time t [s]")
     z1_axes.set_xlim(t[0], t[-1])
+    return _save(figure, out)
+
+
+def plot_los_errors(log: RunLog, out: Path) -> Path:
+    """Cross-track errors e_i and surge speed errors per vessel, and the formation spread
+    max xi - min xi, against time, in three stacked panels."""
+    _require_steps(log)
+    figure = Figure(figsize=(6.4, 7.2), layout="constrained")
+    cross_axes, speed_axes, spread_axes = figure.subplots(3, 1, sharex=True)
+    t = log.t
+    for index, vessel_id in enumerate(log.vessel_ids):
+        color = _color(index)
+        cross_axes.plot(t, _vessel_field(log, vessel_id, "e_cross", "error plot"), linewidth=1.2, color=color,
+                        label=f"e of {vessel_id}")
+        speed_axes.plot(t, _vessel_field(log, vessel_id, "u_err", "error plot"), linewidth=1.2, color=color,
+                        label=f"$u_d - u_r$ of {vessel_id}")
+    _style(cross_axes, "cross-track error e [m]")
+    cross_axes.legend(loc="upper right", fontsize="small", ncols=min(len(log.vessel_ids), 4))
+    cross_axes.set_title("Line-of-sight baseline: path errors and formation spread")
+    _style(speed_axes, "surge speed error [m/s]")
+    speed_axes.legend(loc="upper right", fontsize="small", ncols=min(len(log.vessel_ids), 4))
+    spread = _fleet_field(log, "xi_spread", "error plot").reshape(-1)
+    spread_axes.plot(t, spread, linewidth=1.2, color="0.2", label=r"$\max_i \xi_i - \min_i \xi_i$")
+    _style(spread_axes, r"formation spread [m]")
+    spread_axes.legend(loc="upper right", fontsize="small")
+    spread_axes.set_xlabel("time t [s]")
+    spread_axes.set_xlim(t[0], t[-1])
     return _save(figure, out)

@@ -1,38 +1,43 @@
-"""Run one scenario end to end: assemble, drive the lockstep clock, log, plot, summarise."""
+"""Run one scenario end to end: plan it, bring its agents up, drive the lockstep clock, log,
+measure and draw.
+
+Every transport goes through the same door: the agents are up with their plants loaded
+before the log is opened, so a bad FMU fails the run with no log behind, and one tick loop
+(`cosim.transport.lockstep.drive`) clocks them all.
+"""
 
 from __future__ import annotations
 
 import math
 import secrets
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agents.registry import FleetEvaluator, law_kind
-from agents.vessel_agent import VesselAgent, record_fields
-from cosim.assembly import build_agent, neighbour_ids, record_layouts
-from cosim.config import Scenario
+from cosim.assembly import build_agents, close_agents, fmu_file
+from cosim.config.scenario import Scenario
+from cosim.local_agents import LOOPBACK, free_loopback_ports, local_agents, tcp_endpoint, zenoh_settings
 from cosim.log.reader import RunLog, load_run
 from cosim.log.writer import RunLogWriter, finish_on_signals
+from cosim.plan import RunPlan, make_plan
 from cosim.step_recorder import StepRecorder
-from cosim.summary import run_metrics
-from cosim.transport.inprocess import run_inprocess
-from cosim.transport.keys import RunKeys
-
-if TYPE_CHECKING:
-    from cosim.transport.zenoh_session import ZenohSettings
+from cosim.transport.inprocess import InProcessTransport
+from cosim.transport.lockstep import Transport, drive
+from cosim.transport.protocol import Mailbox
+from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
+from cosim.transport.zenoh_session import ZenohSettings
 
 PATH_DRAWING_POINTS = 400
 
 
 def new_run_id() -> str:
     """Sortable and unique enough for concurrent runs on one machine: UTC time + random tag."""
-    return datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S") + "-" + secrets.token_hex(3)
+    return datetime.now(UTC).strftime("%Y%m%dT%H%M%S") + "-" + secrets.token_hex(3)
 
 
 @dataclass
@@ -46,82 +51,60 @@ class RunResult:
     figures: list[Path] = field(default_factory=list)
 
 
-def evaluation_truth_phi_u(scenario: Scenario) -> tuple[float, ...] | None:
-    """The true uncertain parameters the controller estimates, where its type has them."""
-    truth = getattr(scenario.controller, "truth_phi_u", None)
-    return None if truth is None else truth.values()
-
-
-def path_drawings(scenario: Scenario) -> dict[str, np.ndarray]:
+def path_drawings(plan: RunPlan) -> dict[str, np.ndarray]:
     """Each desired path as a polyline: whole when finite, else as far as the run can travel."""
     drawings = {}
-    for vessel in scenario.resolved_vessels():
-        path = vessel.build_path()
-        speed = getattr(vessel.controller, "v_d", 1.0)
-        reach = 1.2 * speed * scenario.time.duration + 1.0
-        end = min(path.length, reach) if math.isfinite(path.length) else reach
-        drawings[vessel.id] = path.polyline(PATH_DRAWING_POINTS, end)
+    for vessel in plan.vessels:
+        reach = 1.2 * plan.controller.path_speed(vessel.controller) * plan.scenario.time.duration + 1.0
+        end = min(vessel.path.length, reach) if math.isfinite(vessel.path.length) else reach
+        drawings[vessel.id] = vessel.path.polyline(PATH_DRAWING_POINTS, end)
     return drawings
 
 
-def open_log(scenario: Scenario, run_id: str, log_path: Path, fleet: FleetEvaluator) -> RunLogWriter:
-    kind = law_kind(scenario.controller.type)
-    ids = [v.id for v in scenario.vessels]
-    edges = [(ids[i], ids[j]) for a, b in scenario.edge_indices() for i, j in ((a, b), (b, a))]
+def open_log(plan: RunPlan, run_id: str, log_path: Path) -> RunLogWriter:
+    scenario = plan.scenario
     return RunLogWriter(
         log_path,
         run_id=run_id,
         scenario_name=scenario.name,
         scenario_yaml=scenario.to_yaml(),
         seed=scenario.seed,
-        vessel_ids=ids,
-        edges=edges,
-        vessel_fields=record_fields(kind.record_fields, (), kind.message_size),  # what crossed edges is logged per edge
-        fleet_fields=fleet.fields,
-        paths=path_drawings(scenario),
-        edge_payload_length=kind.message_size,
+        vessel_ids=plan.ids,
+        edges=plan.edges,
+        vessel_fields=plan.logged_fields,
+        fleet_fields=plan.fleet.fields,
+        paths=path_drawings(plan),
+        edge_payload_length=plan.controller.message_size,
         flush_every=scenario.log.flush_every,
     )
 
 
-def make_recorder(
-    scenario: Scenario,
-    writer: RunLogWriter | None,
-    on_step: Callable[[int], None] | None,
-    fleet: FleetEvaluator,
-) -> StepRecorder:
-    resolved = scenario.resolved_vessels()
-    return StepRecorder(
-        vessel_ids=[v.id for v in resolved],
-        layouts=record_layouts(scenario),
-        in_neighbours={v.id: neighbour_ids(scenario, v) for v in resolved},
-        fleet=fleet,
-        writer=writer,
-        time_of=lambda tick: tick * scenario.time.step,
-        on_step=on_step,
-    )
-
-
-def build_agents(scenario: Scenario) -> list[VesselAgent]:
-    """Every vessel's agent, plants loaded and checked; all closed again if one fails."""
-    agents: list[VesselAgent] = []
-    try:
-        for index in range(len(scenario.vessels)):
-            agents.append(build_agent(scenario, index))
-    except BaseException:
-        close_agents(agents)
-        raise
-    return agents
-
-
-def close_agents(agents: list[VesselAgent]) -> None:
-    for agent in agents:
-        agent.close()
-
-
-def drive_inprocess(scenario: Scenario, run_id: str, agents: list[VesselAgent], recorder: StepRecorder) -> None:
-    keys = RunKeys(scenario.transport.zenoh.prefix, run_id)
-    run_inprocess(agents, keys, scenario.steps + 1, recorder)
+@contextmanager
+def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None) -> Iterator[Transport]:
+    """The run's agents behind one `Transport`: hosted here (in process), spawned here as
+    processes over Zenoh, or started elsewhere (`zenoh` settings given: this is their
+    orchestrator)."""
+    scenario = plan.scenario
+    timeouts = {"deadline": scenario.transport.deadline, "start_timeout": scenario.transport.start_timeout}
+    if zenoh is not None:
+        with ZenohOrchestrator(plan.ids, zenoh.run_keys(run_id), zenoh, **timeouts) as orchestrator:
+            yield orchestrator
+    elif scenario.transport.kind == "inprocess":
+        agents = build_agents(plan)
+        try:
+            yield InProcessTransport(agents)
+        finally:
+            close_agents(agents)
+    else:
+        for vessel in plan.vessels:
+            fmu_file(vessel.fmu)  # build the project's FMUs once, before the agents race for them
+        endpoint = tcp_endpoint(LOOPBACK, free_loopback_ports(1)[0])
+        settings = zenoh_settings(scenario, mode="peer", listen=[endpoint], connect=[])
+        mailbox = Mailbox()
+        with local_agents(scenario, run_id, mailbox, endpoint), ZenohOrchestrator(
+            plan.ids, settings.run_keys(run_id), settings, mailbox=mailbox, **timeouts
+        ) as orchestrator:
+            yield orchestrator
 
 
 def run_scenario(
@@ -131,7 +114,7 @@ def run_scenario(
     log_path: Path | None = None,
     on_step: Callable[[int], None] | None = None,
     figures: bool | None = None,
-    zenoh: "ZenohSettings | None" = None,
+    zenoh: ZenohSettings | None = None,
 ) -> RunResult:
     """Run `scenario`; ticks 0..steps, the last one only recorded.
 
@@ -141,38 +124,16 @@ def run_scenario(
     run_id = run_id or new_run_id()
     log_path = Path(log_path) if log_path is not None else scenario.log_path(run_id)
     started = time.perf_counter()
-    # In-process plants are loaded before the log exists: a bad FMU leaves no empty log behind.
-    in_process = zenoh is None and scenario.transport.kind == "inprocess"
-    agents = build_agents(scenario) if in_process else []
-    try:
-        fleet = law_kind(scenario.controller.type).fleet(scenario)
-        with open_log(scenario, run_id, log_path, fleet) as writer, finish_on_signals(writer):
-            recorder = make_recorder(scenario, writer, on_step, fleet)
-            if zenoh is not None:
-                from cosim.distributed import drive_zenoh
-
-                drive_zenoh(scenario, run_id, recorder, zenoh)
-            elif in_process:
-                drive_inprocess(scenario, run_id, agents, recorder)
-            else:
-                from cosim.distributed import drive_local_zenoh
-
-                drive_local_zenoh(scenario, run_id, recorder)
-    finally:
-        close_agents(agents)
+    plan = make_plan(scenario)
+    with open_transport(plan, run_id, zenoh) as transport:
+        transport.start()
+        with open_log(plan, run_id, log_path) as writer, finish_on_signals(writer):
+            recorder = StepRecorder(plan, writer, on_step)
+            drive(transport, plan.ticks, recorder)
     wall_time = time.perf_counter() - started
     log = load_run(log_path)
-    result = RunResult(
-        run_id, log_path, recorder.ticks_done, wall_time,
-        run_metrics(log, (scenario.current.u_c, scenario.current.v_c), evaluation_truth_phi_u(scenario)),
-        log,
-    )
+    settings = [v.controller for v in plan.vessels]
+    result = RunResult(run_id, log_path, recorder.ticks_done, wall_time, plan.controller.metrics(log, settings), log)
     if scenario.log.figures if figures is None else figures:
-        from cosim.plots import plot_errors, plot_trajectories
-
-        stem = log_path.with_suffix("")
-        result.figures = [
-            plot_trajectories(log, stem.parent / f"{stem.name}-trajectories.png"),
-            plot_errors(log, stem.parent / f"{stem.name}-errors.png"),
-        ]
+        result.figures = plan.controller.figures(log, log_path.with_suffix(""))
     return result

@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cosim.config import load_scenario
+import yaml
+
+from cosim.config.loading import load_scenario
+from cosim.controllers.registry import ControllerType, controller_type
+from cosim.errors import CosimError
 from cosim.log.reader import RunLog, load_run
-from cosim.summary import THETA_TOLERANCE, Z1_TOLERANCE, ZETA_TOLERANCE, run_metrics
 
 console = Console(stderr=True)
 
@@ -45,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    from cosim.run import run_scenario
+    from cosim.run import run_scenario  # lazy: keeps every verb's start-up free of the run's imports
 
     overrides = list(args.overrides)
     if args.transport:
@@ -61,47 +63,53 @@ def run_command(args: argparse.Namespace) -> int:
             on_step=lambda tick: progress.update(task, completed=tick + 1),
             figures=False if args.no_figures else None,
         )
-    print_summary(result.log, result.metrics)
+    print_summary(controller_type(scenario.controller.type), result.log, result.metrics)
     console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")
     for figure in result.figures:
         console.print(f"figure: {figure}")
     return 0
 
 
-def print_summary(log: RunLog, metrics: dict[str, float]) -> None:
+def print_summary(kind: ControllerType, log: RunLog, metrics: dict[str, float]) -> None:
+    summary = kind.summary(log, metrics)
     table = Table(title=f"{log.run.get('scenario_name', '')} at t = {log.t[-1]:.1f} s")
-    for column in ("vessel", "|z1| final (m)", "|z1| peak (m)", "zeta final (m/s)", "u_c hat", "v_c hat"):
+    for column in summary.columns:
         table.add_column(column, justify="right")
-    for v in log.vessel_ids:
-        table.add_row(
-            v, f"{metrics[f'{v}.z1_final']:.4f}", f"{metrics[f'{v}.z1_peak']:.2f}",
-            f"{metrics[f'{v}.zeta_final']:+.5f}", f"{metrics[f'{v}.u_c_hat']:+.4f}", f"{metrics[f'{v}.v_c_hat']:+.4f}",
-        )
+    for row in summary.rows:
+        table.add_row(*row)
     console.print(table)
-    converge = metrics["time_to_converge"]
-    console.print(
-        f"|theta| final {metrics['theta_final']:.4f} (peak {metrics['theta_peak']:.2f});  "
-        + ("never converged" if math.isnan(converge) else f"converged (|z1| < {Z1_TOLERANCE} m, |zeta| < {ZETA_TOLERANCE} m/s, |theta| < {THETA_TOLERANCE}) from t = {converge:.1f} s")
-    )
+    for note in summary.notes:
+        console.print(note)
+
+
+def controller_of(log: RunLog) -> ControllerType:
+    """The controller type that made the log, read from the scenario it carries."""
+    try:
+        name = (yaml.safe_load(log.scenario_yaml) or {}).get("controller", {}).get("type")
+        return controller_type(name)
+    except (yaml.YAMLError, AttributeError, KeyError):
+        raise CosimError(f"{log.path}: the scenario in the log names no known controller type") from None
+
+
+def read_log(path: Path) -> RunLog:
+    log = load_run(path)
+    if len(log.ticks) == 0:
+        raise CosimError(f"{path}: run log holds no steps")
+    return log
 
 
 def summarize_command(args: argparse.Namespace) -> int:
-    log = load_run(args.log)
-    print_summary(log, run_metrics(log))
+    log = read_log(args.log)
+    kind = controller_of(log)
+    print_summary(kind, log, kind.metrics(log, None))
     if not log.complete:
         console.print("[yellow]log has no footer (killed run): recovered by linear scan[/]")
     return 0
 
 
 def plot_command(args: argparse.Namespace) -> int:
-    from cosim.plots import plot_errors, plot_trajectories
-
-    log = load_run(args.log)
+    log = read_log(args.log)
     folder = args.out or args.log.parent
-    stem = args.log.stem
-    for figure in (
-        plot_trajectories(log, folder / f"{stem}-trajectories.png"),
-        plot_errors(log, folder / f"{stem}-errors.png"),
-    ):
+    for figure in controller_of(log).figures(log, folder / args.log.stem):
         console.print(f"figure: {figure}")
     return 0

@@ -33,7 +33,7 @@ PAPER_SCENARIO = Path(__file__).resolve().parent.parent / "configs" / "paper.yam
 @pytest.fixture(scope="session")
 def paper_run(tmp_path_factory: pytest.TempPathFactory):
     """The paper's full scenario (600 s) run once in-process: the reference of several tests."""
-    from cosim.config import load_scenario
+    from cosim.config.loading import load_scenario
     from cosim.log.reader import load_run
     from cosim.run import run_scenario
 

@@ -13,7 +13,7 @@ import yaml
 from agents.cpf.model import VesselParameters
 from agents.cpf.reference import FleetSetup, simulate_sampled
 from agents.registry import law_kind
-from cosim.config import load_scenario, scenario_from_mapping
+from cosim.config.loading import load_scenario, scenario_from_mapping
 from cosim.log.reader import RunLog, load_run
 from cosim.run import run_scenario
 from conftest import PAPER_SCENARIO

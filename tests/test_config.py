@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main as cosim_main
-from cosim.config import load_scenario, scenario_from_mapping
+from cosim.config.loading import load_scenario, scenario_from_mapping
 from agents.cpf.law import estimate_signs
 from cosim.errors import ConfigError
 from cosim.locations import CONFIGS

@@ -16,14 +16,14 @@ from scipy.integrate import solve_ivp
 
 from agents.graph import topology_edges
 from agents.cpf.law import (
-    CPFGains, CPFLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
+    CpfGains, CpfLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
     lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters
 from agents.paths import Circle, lawnmower
 from agents.errors import ControllerSettingsError
 
-PAPER_GAINS = CPFGains(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
+PAPER_GAINS = CpfGains(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
                        Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4)
 SKEW = np.array(((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
 
@@ -49,7 +49,7 @@ def plant_field(eta, nu_r, tau, nu_c, p: VesselParameters):
 class Errors:
     """z1, z2 and the auxiliary functions of section 5, computed here from their definitions."""
 
-    def __init__(self, law: CPFLaw, eta, nu_r, c):
+    def __init__(self, law: CpfLaw, eta, nu_r, c):
         g = law.gains
         self.v_d = law.R * g.v_L
         self.nu_hat = np.array((c[2], c[3], 0.0))
@@ -80,7 +80,7 @@ class Errors:
                 + r * SKEW @ J.T @ (current_term - self.eta_d1 * self.v_d) - J.T @ current_rate)
 
 
-def V3_of(law: CPFLaw, eta, nu_r, c, nu_c, phi_u, with_estimates: bool = True) -> float:
+def V3_of(law: CpfLaw, eta, nu_r, c, nu_c, phi_u, with_estimates: bool = True) -> float:
     errors = Errors(law, eta, nu_r, c)
     value = 0.5 * errors.z1 @ errors.z1 + 0.5 * errors.z2 @ law.model.M @ errors.z2
     if with_estimates:
@@ -96,8 +96,8 @@ def directional_derivative(V, x: np.ndarray, f: np.ndarray, eps: float = 1e-4) -
     return (4 * central(eps / 2) - central(eps)) / 3
 
 
-def random_gains(rng) -> CPFGains:
-    return CPFGains(
+def random_gains(rng) -> CpfGains:
+    return CpfGains(
         K1=rng.uniform(0.02, 0.5, 3), K2=rng.uniform(50, 300, 3),
         Sigma=(*rng.uniform(1e-3, 1e-1, 2), 0.0), Gamma=rng.uniform(10, 200, 4),
         e=rng.uniform(0.05, 1), b=rng.uniform(0.5, 2), d=rng.uniform(0.005, 0.1),
@@ -115,7 +115,7 @@ PATHS = [Circle(30.0), Circle(12.0, center=(5.0, -8.0), clockwise=True, start_an
          lawnmower((0.0, 0.0), 0.3, 40.0, 10.0, 4)]
 
 
-def random_state(rng, law: CPFLaw, true_phi_u):
+def random_state(rng, law: CpfLaw, true_phi_u):
     gamma = rng.uniform(0.5, 150.0)
     eta_d = law.path.evaluate(gamma)[0]
     eta = eta_d + np.array((*rng.uniform(-5, 5, 2), rng.uniform(-0.8, 0.8)))
@@ -146,7 +146,7 @@ CASES = [(seed, path) for seed in range(8) for path in range(len(PATHS))]
 def test_V3_derivative_is_eq_19(seed, path_index):
     rng = np.random.default_rng(seed)
     vessel = random_vessel(rng)
-    law = CPFLaw(PATHS[path_index], R=rng.uniform(0.5, 2.0), gains=random_gains(rng),
+    law = CpfLaw(PATHS[path_index], R=rng.uniform(0.5, 2.0), gains=random_gains(rng),
                  model=vessel.nominal())
     nu_c = rng.uniform(-1.5, 1.5, 2)
     eta, nu_r, c = random_state(rng, law, vessel.phi_u)
@@ -174,7 +174,7 @@ def test_printed_equations_fail_eq_19(seed):
     tildes breaks the identity; a correct law is not an accident of the check."""
     rng = np.random.default_rng(100 + seed)
     vessel = random_vessel(rng)
-    law = CPFLaw(PATHS[0], R=1.0, gains=random_gains(rng), model=vessel.nominal())
+    law = CpfLaw(PATHS[0], R=1.0, gains=random_gains(rng), model=vessel.nominal())
     nu_c = rng.uniform(-1.5, 1.5, 2)
     eta, nu_r, c = random_state(rng, law, vessel.phi_u)
     x = np.concatenate((eta, nu_r, c))
@@ -214,8 +214,8 @@ def fleet_problem(seed: int, n: int, topology: str):
     laws = []
     for i in range(n):
         gains = random_gains(rng)
-        gains = CPFGains(gains.K1, gains.K2, gains.Sigma, gains.Gamma, gains.e, gains.b, gains.d, v_L)
-        laws.append(CPFLaw(Circle(20.0 + 10 * i), R=(20.0 + 10 * i) / 20.0, gains=gains,
+        gains = CpfGains(gains.K1, gains.K2, gains.Sigma, gains.Gamma, gains.e, gains.b, gains.d, v_L)
+        laws.append(CpfLaw(Circle(20.0 + 10 * i), R=(20.0 + 10 * i) / 20.0, gains=gains,
                            model=vessels[i].nominal()))
     nu_c = rng.uniform(-1.5, 1.5, 2)
     x = np.concatenate([np.concatenate(random_state(rng, law, v.phi_u)) for law, v in zip(laws, vessels)])
@@ -264,7 +264,7 @@ def test_Vc_derivative_is_eq_23(seed, n, topology):
 
 
 def test_cooperation_term_sums_neighbours_in_the_given_order():
-    law = CPFLaw(Circle(40.0), R=4 / 3, gains=random_gains(np.random.default_rng(5)),
+    law = CpfLaw(Circle(40.0), R=4 / 3, gains=random_gains(np.random.default_rng(5)),
                  model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(np.random.default_rng(6), law, PAPER_VESSEL.phi_u)
     neighbours = [10.3, 47.1, 0.2]
@@ -282,7 +282,7 @@ def test_cooperation_term_sums_neighbours_in_the_given_order():
 
 
 def test_heading_error_is_an_angle_difference():
-    law = CPFLaw(Circle(30.0), R=1.0, gains=random_gains(np.random.default_rng(7)),
+    law = CpfLaw(Circle(30.0), R=1.0, gains=random_gains(np.random.default_rng(7)),
                  model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(np.random.default_rng(8), law, PAPER_VESSEL.phi_u)
     turned = eta + np.array((0.0, 0.0, 6 * math.pi))
@@ -295,7 +295,7 @@ def test_heading_error_is_an_angle_difference():
 def test_a_vessel_on_its_path_with_true_estimates_stays_on_it():
     """Physics: with z1 = 0, z2 = 0 and exact estimates the law holds the vessel on the circle
     at the desired speed against the current (eq. 5 integrated independently)."""
-    law = CPFLaw(Circle(30.0), R=1.0, gains=PAPER_GAINS, model=PAPER_VESSEL.nominal())
+    law = CpfLaw(Circle(30.0), R=1.0, gains=PAPER_GAINS, model=PAPER_VESSEL.nominal())
     nu_c = np.array((1.0, -1.0))
     c0 = law.initial_state(nu_c, PAPER_VESSEL.phi_u, gamma=10.0)
     eta0 = law.path.evaluate(10.0)[0]
@@ -314,7 +314,7 @@ def test_a_vessel_on_its_path_with_true_estimates_stays_on_it():
 
 def test_integrate_controller_is_rk4_of_the_held_system():
     rng = np.random.default_rng(9)
-    law = CPFLaw(PATHS[2], R=1.2, gains=PAPER_GAINS, model=PAPER_VESSEL.nominal())
+    law = CpfLaw(PATHS[2], R=1.2, gains=PAPER_GAINS, model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(rng, law, PAPER_VESSEL.phi_u)
     neighbour_xi = [3.0, 80.0]
     h = 0.05
@@ -375,16 +375,16 @@ def test_bad_gains_are_config_errors(change, message):
     gains = dict(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
                  Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4)
     with pytest.raises(ControllerSettingsError) as error:
-        CPFGains(**{**gains, **change})
+        CpfGains(**{**gains, **change})
     assert str(error.value) == message
 
 
 @pytest.mark.parametrize("path_index", range(len(PATHS)))
 def test_integrate_equals_plain_rk4_of_all_eight_states_bit_for_bit(path_index):
-    """`CPFLaw.integrate` carries only (gamma, gamma_dot, nu_c_hat) through its stages, since
+    """`CpfLaw.integrate` carries only (gamma, gamma_dot, nu_c_hat) through its stages, since
     c_dot does not depend on phi_hat; the result must still be classical RK4 of the whole c."""
     rng = np.random.default_rng(20 + path_index)
-    law = CPFLaw(PATHS[path_index], R=1.1, gains=random_gains(rng), model=PAPER_VESSEL.nominal())
+    law = CpfLaw(PATHS[path_index], R=1.1, gains=random_gains(rng), model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(rng, law, PAPER_VESSEL.phi_u)
     neighbour_xi = [law.xi(c) + 0.7, law.xi(c) - 2.0]
     h = 0.1

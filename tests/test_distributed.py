@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from conftest import PAPER_SCENARIO
-from cosim.distributed import free_loopback_ports, tcp_endpoint
+from cosim.local_agents import free_loopback_ports, tcp_endpoint
 from cosim.log.reader import RunLog, load_run
 from netns import netns_lab, require_netns
 

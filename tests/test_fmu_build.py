@@ -35,7 +35,7 @@ from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu
 
 from cosim.errors import FmuError
-from cosim.fmu import MODELS, build_fmu, ensure_fmu
+from cosim.fmu.build import BUILTIN_MODELS, build_fmu, ensure_fmu
 from cosim.fmu import build as fmu_build
 
 PAPER = {  # section 7 of the paper, and the current of the example
@@ -86,7 +86,7 @@ def rk4(state: np.ndarray, tau: np.ndarray, step: float, max_step: float) -> np.
 
 @pytest.fixture(scope="module")
 def fmus() -> dict[tuple[str, int], Path]:
-    return {(model, version): ensure_fmu(model, version) for model in MODELS for version in (2, 3)}
+    return {(model, version): ensure_fmu(model, version) for model in BUILTIN_MODELS for version in (2, 3)}
 
 
 class Loaded:
@@ -192,7 +192,7 @@ def load(fmus) -> Iterator:
 
 
 @pytest.mark.parametrize("version", [2, 3])
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", BUILTIN_MODELS)
 def test_fmu_passes_fmpy_validation(fmus, model, version):
     assert validate_fmu(str(fmus[model, version])) == []
 
@@ -212,7 +212,7 @@ def test_every_fmi_function_is_exported(fmus, version):
     header = (fmu_build._fmi_headers() / f"fmi{version}Functions.h").read_text()
     declared = re.findall(rf"FMI{version}_Export\s+fmi{version}\w+TYPE\s+(fmi{version}\w+);", header)
     assert len(declared) == (44 if version == 2 else 75)
-    for model in MODELS:
+    for model in BUILTIN_MODELS:
         unzipdir = extract(str(fmus[model, version]))
         try:
             folder = fmu_build.platform_folder(version)
@@ -293,7 +293,7 @@ def test_unknown_model_and_version_are_one_line_errors():
 
 def test_concurrent_ensure_fmu_builds_once_and_safely(tmp_path):
     script = textwrap.dedent("""
-        from cosim.fmu import ensure_fmu
+        from cosim.fmu.build import ensure_fmu
         print(ensure_fmu("bouncing_ball", 2))
     """)
     env = dict(os.environ, COSIM_BUILD_DIR=str(tmp_path))

@@ -18,7 +18,7 @@ import pytest
 
 import cosim.fmu.build as fmu_build
 from conftest import PAPER_SCENARIO
-from cosim.config import load_scenario
+from cosim.config.loading import load_scenario
 from cosim.errors import FmuError
 from cosim.log.reader import load_run
 from cosim.run import run_scenario

@@ -582,7 +582,7 @@ def test_a_diverged_heading_is_logged_with_no_rotation(tmp_path):
 
 def paper_recorder_parts(tmp_path: Path, name: str):
     from cosim.assembly import record_layouts
-    from cosim.config import load_scenario
+    from cosim.config.loading import load_scenario
     from cosim.locations import CONFIGS
     from cosim.run import law_kind, make_recorder, open_log
 

@@ -15,7 +15,10 @@ from pathlib import Path
 import pytest
 
 from cosim.errors import ConfigError, FmuError
-from cosim.plant import VESSEL_INPUTS, VESSEL_OUTPUTS, PortBinding, PortMap, SolverSpec, open_plant
+from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
+from cosim.plant.ports import PortBinding, PortMap
+from cosim.plant.solver import SolverSettings
+from cosim.plant.plant import open_plant
 
 Rewrite = Callable[[str, bytes], bytes | None]  # (member name, content) -> new content, None drops it
 
@@ -200,7 +203,7 @@ def test_an_fmu_error_while_stepping_carries_its_message_and_time(vessel_fmu, fm
         r"u_r = (?P<u>[.e0-9]+) m/s exceeds the validity limit max_speed = 50 m/s at t = (?P<fmu_t>[.e0-9]+) s"
     )
     with caplog.at_level(logging.DEBUG, logger="cosim.plant.fmu"), \
-            opened(vessel_fmu, interface=interface, solver=SolverSpec(method=method)) as plant:
+            opened(vessel_fmu, interface=interface, solver=SolverSettings(method=method)) as plant:
         plant.step(0.0, 0.1, (100.0, 0.0, 0.0))
         with pytest.raises(FmuError) as caught:
             for k in range(1, 50):

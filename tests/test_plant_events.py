@@ -14,7 +14,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.plant import SolverSpec, open_plant
+from cosim.plant.plant import open_plant
+from cosim.plant.solver import SolverSettings
 
 G, E, H0 = 9.81, 0.7, 1.0
 T1 = math.sqrt(2.0 * H0 / G)
@@ -60,7 +61,7 @@ def bounces_seen(plant, h: float, t_end: float, g: float = G) -> tuple[list[floa
     return times, speeds, np.array(rows)
 
 
-SOLVERS = [SolverSpec(method="rk4"), SolverSpec(method="rk4", substeps=3), SolverSpec(method="cvode", rtol=1e-12)]
+SOLVERS = [SolverSettings(method="rk4"), SolverSettings(method="rk4", substeps=3), SolverSettings(method="cvode", rtol=1e-12)]
 SOLVER_IDS = ["rk4", "rk4x3", "cvode"]
 TOLERANCE = {"rk4": 2e-10, "cvode": 1e-7}
 

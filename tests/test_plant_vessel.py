@@ -12,7 +12,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from cosim.plant import VESSEL_INPUTS, VESSEL_OUTPUTS, PortBinding, PortMap, SolverSpec, open_plant
+from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
+from cosim.plant.ports import PortBinding, PortMap
+from cosim.plant.solver import SolverSettings
+from cosim.plant.plant import open_plant
 
 
 @dataclass(frozen=True)
@@ -86,7 +89,7 @@ STEPS = 1000  # 100 s
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_model_exchange_rk4_matches_eq5_rk4(vessel_fmu, substeps):
     with open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface="me",
-                    solver=SolverSpec(method="rk4", substeps=substeps)) as plant:
+                    solver=SolverSettings(method="rk4", substeps=substeps)) as plant:
         assert plant.interface == "me"
         got = run_plant(plant, H, STEPS)
         assert plant.time == pytest.approx(STEPS * H, abs=1e-9)
@@ -98,7 +101,7 @@ def test_model_exchange_rk4_matches_eq5_rk4(vessel_fmu, substeps):
 def test_model_exchange_cvode_matches_dop853(vessel_fmu):
     h, steps = 0.5, 200  # 100 s
     with open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface="me",
-                    solver=SolverSpec(method="cvode", rtol=1e-11)) as plant:
+                    solver=SolverSettings(method="cvode", rtol=1e-11)) as plant:
         got = run_plant(plant, h, steps)
     vessel = Vessel()
     rows = [np.zeros(6)]
@@ -173,7 +176,7 @@ def go_on(plant, first: int, count: int) -> np.ndarray:
 def test_restoring_a_state_reproduces_the_steps_bitwise(vessel_fmu, interface, method):
     def opened():
         return open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface=interface,
-                          solver=SolverSpec(method=method))
+                          solver=SolverSettings(method=method))
 
     with opened() as plant:
         go_on(plant, 0, 50)

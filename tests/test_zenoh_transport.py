@@ -25,7 +25,7 @@ from zenoh_toy_agent import (
     wait_exit,
 )
 
-from cosim.distributed import free_loopback_ports
+from cosim.local_agents import free_loopback_ports
 from cosim.errors import RunFault
 from cosim.transport import frames
 from cosim.transport.keys import RunKeys

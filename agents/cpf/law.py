@@ -1,4 +1,7 @@
-"""The paper's cooperative path-following law for one vessel, in the symbols of NOTES.md.
+"""The paper's cooperative path-following law for one vessel, in the paper's symbols.
+
+The equations as implemented, with the corrections to the printed ones, are derived in
+`docs/cpf-law.md`.
 
 Section 5 (path following, adaptive in the current nu_c and the uncertain damping phi_u) gives
 the force tau; section 6 (cooperation) gives the path parameter's acceleration
@@ -20,30 +23,8 @@ from typing import NamedTuple
 import numpy as np
 
 from agents.cpf.model import NominalModel
-from agents.paths import DesiredPath, wrap_angle
 from agents.errors import ControllerSettingsError
-
-__all__ = [
-    "CONTROLLER_STATE_NAMES",
-    "CPFEvaluation",
-    "CPFGains",
-    "CPFLaw",
-    "CPFTerms",
-    "HeldPlant",
-    "NominalModel",
-    "composite_Vc",
-    "cooperation_error",
-    "estimate_signs",
-    "initial_estimates",
-    "integrate_controller",
-    "lyapunov_V3",
-    "lyapunov_V3_floats",
-]
-
-CONTROLLER_STATE_NAMES = (
-    "gamma", "gamma_dot", "nu_c_hat_x", "nu_c_hat_y",
-    "X_uu_hat", "Y_uv_hat", "Y_ur_hat", "N_rr_hat",
-)
+from agents.paths import DesiredPath, wrap_angle
 
 
 def _diagonal(name: str, value: Sequence[float], size: int) -> np.ndarray:
@@ -65,7 +46,7 @@ def _positive(label: str, value: float) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class CPFGains:
+class CpfGains:
     """Gains of one vessel. Sigma = diag(Sigma_1, 0): its third entry must be 0, because the
     current has no yaw component to estimate (paper, eq. 16)."""
 
@@ -94,24 +75,8 @@ class CPFGains:
             object.__setattr__(self, name, _positive(f"CPF gain {name}", getattr(self, name)))
 
 
-class CPFEvaluation(NamedTuple):
-    """Everything the law computes at one instant (for the plant, the log and the tests)."""
-
-    tau: np.ndarray     # (3,) force and torque, body frame
-    c_dot: np.ndarray   # (8,) = (gamma_dot, u, nu_c_hat_dot[:2], phi_hat_dot)
-    z1: np.ndarray      # (3,) position error, body frame (heading part wrapped)
-    z2: np.ndarray      # (3,) velocity error nu_r - alpha
-    alpha: np.ndarray   # (3,) virtual control of step 2
-    xi: float           # gamma / R, the coordination variable sent to neighbours
-    zeta: float         # gamma_dot - R v_L
-    mu: float           # coupling of path following into the speed loop
-    rho: np.ndarray     # (3,) current-adaptation regressor
-    pi: np.ndarray      # (4,) parameter-adaptation regressor
-    eta_d: np.ndarray   # (3,) desired pose at gamma
-
-
-class CPFTerms(NamedTuple):
-    """CPFEvaluation's content as plain floats (tuples), before any array is made."""
+class CpfTerms(NamedTuple):
+    """Everything the law computes at one instant, as plain floats."""
 
     tau: tuple[float, float, float]
     c_dot: list[float]
@@ -128,18 +93,14 @@ class CPFTerms(NamedTuple):
 
 # The plant sample of one tick as the law reads it: (x, y, psi, u, v, r, cos psi, sin psi,
 # |u|u, u v, u r, |r|r), the last four being Phi_u's non-zero entries. Made once per tick by
-# `CPFLaw.hold` and shared by the force and every RK4 stage of the controller state.
+# `CpfLaw.hold` and shared by the force and every RK4 stage of the controller state.
 HeldPlant = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
 
 
-def _floats(values: Sequence[float] | np.ndarray) -> Sequence[float]:
-    return values.tolist() if isinstance(values, np.ndarray) else values
-
-
-class CPFLaw:
+class CpfLaw:
     """Path-following + cooperation law of one vessel following `path` with speed factor R."""
 
-    def __init__(self, path: DesiredPath, R: float, gains: CPFGains, model: NominalModel) -> None:
+    def __init__(self, path: DesiredPath, R: float, gains: CpfGains, model: NominalModel) -> None:
         self.path = path
         self.R = _positive("CPF speed factor R", R)
         self.gains = gains
@@ -156,52 +117,17 @@ class CPFLaw:
         self._e_over_R = gains.e / self.R
         self._path_at = path.evaluate_flat
 
-    def xi(self, c: Sequence[float] | np.ndarray) -> float:
-        """xi = gamma / R: the only quantity a vessel sends to its neighbours."""
-        return float(c[0]) / self.R
-
-    def initial_state(
-        self, nu_c_hat: Sequence[float], phi_hat: Sequence[float], gamma: float = 0.0
-    ) -> np.ndarray:
-        """c(0) with the vessel already at its desired path speed (gamma_dot = R v_L)."""
-        return np.array((gamma, self.v_d, nu_c_hat[0], nu_c_hat[1], *phi_hat), dtype=float)
-
     @staticmethod
-    def hold(eta: Sequence[float] | np.ndarray, nu_r: Sequence[float] | np.ndarray) -> HeldPlant:
+    def hold(x: float, y: float, psi: float, u: float, v: float, r: float) -> HeldPlant:
         """The plant sample (eta, nu_r) with what the law derives from it alone (see HeldPlant)."""
-        return CPFLaw.hold_floats(*_floats(eta), *_floats(nu_r))
-
-    @staticmethod
-    def hold_floats(x: float, y: float, psi: float, u: float, v: float, r: float) -> HeldPlant:
-        """`hold` from the six plant outputs as plain floats."""
         return (x, y, psi, u, v, r, math.cos(psi), math.sin(psi), abs(u) * u, u * v, u * r, abs(r) * r)
 
-    def evaluate(
-        self,
-        eta: np.ndarray,
-        nu_r: np.ndarray,
-        c: np.ndarray,
-        neighbour_xi: Sequence[float],
-    ) -> CPFEvaluation:
-        """tau and c_dot at plant state (eta, nu_r), controller state c, neighbours' xi_j."""
-        q = self.terms(eta, nu_r, c, neighbour_xi)
-        return CPFEvaluation(
-            tau=np.array(q.tau), c_dot=np.array(q.c_dot), z1=np.array(q.z1), z2=np.array(q.z2),
-            alpha=np.array(q.alpha), xi=q.xi, zeta=q.zeta, mu=q.mu, rho=np.array(q.rho),
-            pi=np.array(q.pi), eta_d=np.array(q.eta_d),
-        )
+    def terms(self, plant: Sequence[float], c: Sequence[float], neighbour_xi: Sequence[float]) -> CpfTerms:
+        """The law at plant outputs (x, y, psi, u_r, v_r, r), controller state c (8 floats) and
+        the neighbours' xi_j."""
+        return self.terms_held(self.hold(*plant), c, neighbour_xi)
 
-    def terms(
-        self,
-        eta: Sequence[float] | np.ndarray,
-        nu_r: Sequence[float] | np.ndarray,
-        c: Sequence[float] | np.ndarray,
-        neighbour_xi: Sequence[float],
-    ) -> CPFTerms:
-        """What `evaluate` gives, as plain floats."""
-        return self.terms_held(self.hold(eta, nu_r), _floats(c), neighbour_xi)
-
-    def terms_held(self, held: HeldPlant, c: Sequence[float], neighbour_xi: Sequence[float]) -> CPFTerms:
+    def terms_held(self, held: HeldPlant, c: Sequence[float], neighbour_xi: Sequence[float]) -> CpfTerms:
         """`terms` at a plant sample already held by `hold`; c a sequence of 8 floats."""
         gamma, gamma_dot, a, b, *phi_hat = c
         return self._law(held, gamma, gamma_dot, a, b, neighbour_xi, phi_hat)
@@ -213,28 +139,27 @@ class CPFLaw:
         c_dot: Sequence[float],
         neighbour_xi: Sequence[float],
         h: float,
-        substeps: int = 1,
     ) -> list[float]:
-        """c(t + h) by classical RK4 of the held system (see `integrate_controller`), plain floats.
+        """c(t + h) by one classical RK4 step of the held system, plain floats.
+
+        Discretisation: the plant sample and the neighbours' xi_j are held at their values at t
+        (the lockstep protocol exchanges xi_j and samples the plant once per tick, so this is the
+        most any agent can know, and it depends only on the tick's inputs, so every placement of
+        agents gives bit-identical results); the force applied over the tick is the one at t.
 
         c_dot must be the rates at (held, c, neighbour_xi), as `terms_held` gave them. The
         stages carry only (gamma, gamma_dot, nu_c_hat): c_dot does not depend on phi_hat, which
         enters tau alone.
         """
         law = self._law
-        dt = h / substeps
-        half = 0.5 * dt
-        sixth = dt / 6.0
-        x = list(c)
+        half = 0.5 * h
+        sixth = h / 6.0
+        g, gd, a, b = c[:4]
         k1 = c_dot
-        for step in range(substeps):
-            g, gd, a, b = x[:4]
-            if step:
-                k1 = law(held, g, gd, a, b, neighbour_xi, None)
-            k2 = law(held, g + half * k1[0], gd + half * k1[1], a + half * k1[2], b + half * k1[3], neighbour_xi, None)
-            k3 = law(held, g + half * k2[0], gd + half * k2[1], a + half * k2[2], b + half * k2[3], neighbour_xi, None)
-            k4 = law(held, g + dt * k3[0], gd + dt * k3[1], a + dt * k3[2], b + dt * k3[3], neighbour_xi, None)
-            x = [xi + sixth * (p + 2.0 * q + 2.0 * s + w) for xi, p, q, s, w in zip(x, k1, k2, k3, k4)]
+        k2 = law(held, g + half * k1[0], gd + half * k1[1], a + half * k1[2], b + half * k1[3], neighbour_xi, None)
+        k3 = law(held, g + half * k2[0], gd + half * k2[1], a + half * k2[2], b + half * k2[3], neighbour_xi, None)
+        k4 = law(held, g + h * k3[0], gd + h * k3[1], a + h * k3[2], b + h * k3[3], neighbour_xi, None)
+        x = [xi + sixth * (p + 2.0 * q + 2.0 * s + w) for xi, p, q, s, w in zip(c, k1, k2, k3, k4)]
         return x
 
     def _law(
@@ -246,7 +171,7 @@ class CPFLaw:
         b: float,
         neighbour_xi: Sequence[float],
         phi_hat: Sequence[float] | None,
-    ) -> CPFTerms | list[float]:
+    ) -> CpfTerms | list[float]:
         """Sections 5 and 6 written out per component (J, S, C, Phi expanded by hand), at
         c = (gamma, gamma_dot, nu_c_hat = (a, b), phi_hat). With phi_hat None it stops at c_dot
         (what the RK4 stages need): phi_hat enters only tau.
@@ -310,60 +235,13 @@ class CPFLaw:
             -z1v - K2v * z2v + m_u * r * u - uv * ph1 - ur * ph2 + m_v * (sigma_v + ag_v * v_d),
             -z1r - K2r * z2r - N_r * r - rr * ph3 + I_r * (sigma_r + ag_r * v_d),
         )
-        return CPFTerms(
+        return CpfTerms(
             tau, c_dot, (z1u, z1v, z1r), (z2u, z2v, z2r), (alpha_u, alpha_v, alpha_r),
             xi, zeta, mu, rho, pi, (xd, yd, psid),
         )
 
 
-def integrate_controller(
-    law: CPFLaw,
-    eta: np.ndarray,
-    nu_r: np.ndarray,
-    c: np.ndarray,
-    neighbour_xi: Sequence[float],
-    h: float,
-    substeps: int = 1,
-    start: CPFEvaluation | None = None,
-) -> tuple[np.ndarray, CPFEvaluation]:
-    """Advance the controller state over one tick [t, t + h]; return (c(t + h), evaluation at t).
-
-    Discretisation: the plant measurement (eta, nu_r) and the neighbours' xi_j are held at
-    their values at t, and c is integrated by classical RK4 (`substeps` equal steps). The
-    force applied over the tick is the one evaluated at t (zero-order hold). Why: the lockstep
-    protocol exchanges xi_j once per tick and samples the plant once per tick, so this is the
-    most any agent can know; and it is deterministic, depending only on the tick's inputs, so
-    every placement of agents gives bit-identical results. The coupling error is O(h).
-
-    `start`, if given, must be `law.evaluate(eta, nu_r, c, neighbour_xi)` already computed
-    this tick (saves one evaluation when the force was needed before the step).
-    """
-    if start is None:
-        start = law.evaluate(eta, nu_r, c, neighbour_xi)
-    x = law.integrate(
-        law.hold(eta, nu_r), [float(value) for value in c], start.c_dot.tolist(), neighbour_xi, h, substeps
-    )
-    return np.array(x), start
-
-
 def lyapunov_V3(
-    z1: Sequence[float] | np.ndarray,
-    z2: Sequence[float] | np.ndarray,
-    M: Sequence[Sequence[float]] | np.ndarray,
-    nu_c_tilde: Sequence[float] | np.ndarray,
-    phi_tilde: Sequence[float] | np.ndarray,
-    Sigma: Sequence[float] | np.ndarray,
-    Gamma: Sequence[float] | np.ndarray,
-) -> float:
-    """Eq. 16: V3 = 1/2 z1'z1 + 1/2 z2'M z2 + 1/2 nu_c_tilde' Sigma^+ nu_c_tilde
-    + 1/2 phi_tilde' Gamma^-1 phi_tilde, the path-following Lyapunov function of one vessel.
-
-    nu_c_tilde = nu_c - nu_c_hat has 2 components; Sigma^+ inverts Sigma's first two entries.
-    """
-    return lyapunov_V3_floats(*(_floats(a) for a in (z1, z2, M, nu_c_tilde, phi_tilde, Sigma, Gamma)))
-
-
-def lyapunov_V3_floats(
     z1: Sequence[float],
     z2: Sequence[float],
     M: Sequence[Sequence[float]],
@@ -372,7 +250,12 @@ def lyapunov_V3_floats(
     Sigma: Sequence[float],
     Gamma: Sequence[float],
 ) -> float:
-    """`lyapunov_V3` on plain floats (M as rows): it is logged for every vessel at every tick."""
+    """Eq. 16: V3 = 1/2 z1'z1 + 1/2 z2'M z2 + 1/2 nu_c_tilde' Sigma^+ nu_c_tilde
+    + 1/2 phi_tilde' Gamma^-1 phi_tilde, the path-following Lyapunov function of one vessel, on
+    plain floats (M as rows): it is logged for every vessel at every tick.
+
+    nu_c_tilde = nu_c - nu_c_hat has 2 components; Sigma^+ inverts Sigma's first two entries.
+    """
     a1, a2, a3 = z1
     b1, b2, b3 = z2
     (m11, m12, m13), (m21, m22, m23), (m31, m32, m33) = M

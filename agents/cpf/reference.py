@@ -5,9 +5,9 @@ ODE, control in continuous time, integrated by scipy at tight tolerances. It sha
 with the co-simulation (no FMU, no network, no sampling or hold), so a co-simulated run
 converging to it as the step shrinks checks the whole chain. The coupling between vessels is
 computed there in the fleet-wide form of eq. 22, u += -E R^-1 G theta with theta = G^T xi,
-rather than by the per-vessel neighbour sum of eq. 24 inside CPFLaw.
+rather than by the per-vessel neighbour sum of eq. 24 inside CpfLaw.
 
-`simulate_sampled` is the lockstep discretisation itself (controller by `integrate_controller`,
+`simulate_sampled` is the lockstep discretisation itself (controller by `CpfLaw.integrate`,
 force held over the tick, plant by RK4), so a co-simulated run with RK4 plant steps should
 match it to rounding, and it converges to the monolithic reference at first order in h.
 """
@@ -24,8 +24,7 @@ from agents.graph import (
     Edge, laplacian, laplacian_factor, neighbours, require_connected, validate_edges,
 )
 from agents.cpf.law import (
-    CPFGains, CPFLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
-    lyapunov_V3,
+    CpfGains, CpfLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters, plant_rhs
 from agents.paths import Circle
@@ -40,7 +39,7 @@ class FleetSetup:
     """A fleet's closed-loop problem: laws (path, R, gains, nominal model), graph, true plants,
     true current (u_c, v_c) and initial states, vessels indexed 0..n-1."""
 
-    laws: tuple[CPFLaw, ...]
+    laws: tuple[CpfLaw, ...]
     edges: tuple[Edge, ...]
     vessels: tuple[VesselParameters, ...]
     current: np.ndarray  # (2,)
@@ -70,9 +69,9 @@ class ReferenceSolution:
     V_c: np.ndarray     # (T,)
 
 
-def paper_gains() -> CPFGains:
+def paper_gains() -> CpfGains:
     """Section 7's gains (identical for every vessel)."""
-    return CPFGains(
+    return CpfGains(
         K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
         Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4,
     )
@@ -89,11 +88,11 @@ def paper_example(seed: int = 0, relative_error: float = 0.3) -> FleetSetup:
     laws, c0, eta0 = [], [], []
     for i in range(1, 4):
         radius = 10.0 * (i + 2)
-        law = CPFLaw(Circle(radius), R=radius / 30.0, gains=gains, model=PAPER_VESSEL.nominal())
+        law = CpfLaw(Circle(radius), R=radius / 30.0, gains=gains, model=PAPER_VESSEL.nominal())
         signs = estimate_signs(seed, i - 1)
         nu_c_hat0, phi_hat0 = initial_estimates(current, PAPER_VESSEL.phi_u, relative_error, signs)
         laws.append(law)
-        c0.append(law.initial_state(nu_c_hat0, phi_hat0))
+        c0.append((0.0, law.v_d, *nu_c_hat0, *phi_hat0))
         eta0.append((50.0 + 10.0 * i, 10.0 * (i - 1), math.pi / 2))
     return FleetSetup(
         laws=tuple(laws),
@@ -136,11 +135,11 @@ def simulate_reference(
         rates = np.empty_like(states)
         for i, (law, vessel) in enumerate(zip(setup.laws, setup.vessels)):
             eta, nu_r, c = states[i, :3], states[i, 3:6], states[i, 6:]
-            evaluation = law.evaluate(eta, nu_r, c, ())
+            terms = law.terms([*eta.tolist(), *nu_r.tolist()], c.tolist(), ())
             rates[i, :3], rates[i, 3:6] = plant_rhs(
-                eta, nu_r, evaluation.tau, setup.current, vessel
+                eta, nu_r, np.array(terms.tau), setup.current, vessel
             )
-            rates[i, 6:] = evaluation.c_dot
+            rates[i, 6:] = terms.c_dot
             rates[i, 7] += coupling[i]
         return rates.reshape(-1)
 
@@ -159,7 +158,7 @@ def simulate_sampled(
     setup: FleetSetup, t_end: float, h: float, sample_period: float = 0.5
 ) -> ReferenceSolution:
     """The lockstep scheme at step h: each tick every vessel reads its plant and its sorted
-    neighbours' xi_j(t), advances c by `integrate_controller`, and its plant is advanced by
+    neighbours' xi_j(t), advances c by `CpfLaw.integrate`, and its plant is advanced by
     one RK4 step of eq. 5 with tau held. Sampled every `sample_period` (a multiple of h)."""
     G = _graph_factor(setup)
     adjacent = neighbours(setup.n, setup.edges)
@@ -170,12 +169,13 @@ def simulate_sampled(
     c = setup.c0.astype(float)
     samples = [np.concatenate([plant, c], axis=1)]
     for tick in range(1, ticks + 1):
-        xi = [law.xi(c_i) for law, c_i in zip(setup.laws, c)]
+        xi = [float(c_i[0]) / law.R for law, c_i in zip(setup.laws, c)]
         for i, (law, vessel) in enumerate(zip(setup.laws, setup.vessels)):
-            c[i], evaluation = integrate_controller(
-                law, plant[i, :3], plant[i, 3:], c[i], [xi[j] for j in adjacent[i]], h
-            )
-            plant[i] = _rk4_plant(plant[i], evaluation.tau, setup.current, vessel, h)
+            held = law.hold(*plant[i].tolist())
+            neighbour_xi = [xi[j] for j in adjacent[i]]
+            terms = law.terms_held(held, c[i].tolist(), neighbour_xi)
+            c[i] = law.integrate(held, c[i].tolist(), terms.c_dot, neighbour_xi, h)
+            plant[i] = _rk4_plant(plant[i], np.array(terms.tau), setup.current, vessel, h)
         if tick % every == 0:
             samples.append(np.concatenate([plant, c], axis=1))
     t = np.arange(len(samples)) * (every * h)
@@ -204,12 +204,12 @@ def _observe(setup: FleetSetup, G: np.ndarray, t: np.ndarray, x: np.ndarray) -> 
     V3 = np.empty((steps, n))
     for k in range(steps):
         for i, (law, vessel) in enumerate(zip(setup.laws, setup.vessels)):
-            evaluation = law.evaluate(eta[k, i], nu_r[k, i], c[k, i], ())
-            tau[k, i], z1[k, i] = evaluation.tau, evaluation.z1
+            terms = law.terms([*eta[k, i].tolist(), *nu_r[k, i].tolist()], c[k, i].tolist(), ())
+            tau[k, i], z1[k, i] = terms.tau, terms.z1
             V3[k, i] = lyapunov_V3(
-                evaluation.z1, evaluation.z2, vessel.M,
-                setup.current - c[k, i, 2:4], vessel.phi_u - c[k, i, 4:8],
-                law.gains.Sigma, law.gains.Gamma,
+                terms.z1, terms.z2, vessel.M.tolist(),
+                (setup.current - c[k, i, 2:4]).tolist(), (vessel.phi_u - c[k, i, 4:8]).tolist(),
+                law.gains.Sigma.tolist(), law.gains.Gamma.tolist(),
             )
     R = np.array([law.R for law in setup.laws])
     xi = c[:, :, 0] / R

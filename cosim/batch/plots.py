@@ -25,15 +25,12 @@ from matplotlib.figure import Figure
 from cosim.batch.loading import Batch
 from cosim.batch.spec import BASE_AXIS
 from cosim.batch.worker import OK
+from cosim.controllers.registry import CONTROLLER_TYPES
 
+# The fleet-wide metrics every controller type names for comparing cases, with their labels.
 METRICS = {
-    "z1_final_max": "max |z1| at the end (m)",
-    "z1_peak_max": "max |z1| peak (m)",
-    "theta_final": "|theta| at the end",
-    "time_to_converge": "time to converge (s)",
-    "effort_total": "control effort, sum of tau^2 dt",
-    "current_error_max": "max current estimate error (m/s)",
-}
+    name: label for kind in CONTROLLER_TYPES.values() for name, label in kind.batch_metrics.items()
+} | {"effort_total": "control effort, sum of tau^2 dt"}
 NEVER = "time_to_converge"
 MAX_LINES = 8
 LOG_SPAN = 100.0  # a positive metric spanning more than this ratio is drawn on a log scale

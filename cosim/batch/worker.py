@@ -44,7 +44,7 @@ def failed(case_id: str, error: str, wall_time: float = math.nan) -> CaseOutcome
 
 def run_case(task: CaseTask) -> CaseOutcome:
     """Load and run one case; any exception becomes a failed outcome, never a raise."""
-    from cosim.config import load_scenario
+    from cosim.config.loading import load_scenario
     from cosim.run import run_scenario
 
     started = time.perf_counter()

@@ -24,25 +24,17 @@ from cosim.config.fields import (
     located,
     suggestion,
 )
+from agents.vessel_agent import VESSEL_INPUTS
 from cosim.config.messages import display_path
-from cosim.locations import FMU_SOURCES
+from cosim.fmu.build import BUILTIN_MODELS
 
 BUILTIN_PREFIX = "builtin:"
-CANONICAL_INPUTS = ("tau_u", "tau_v", "tau_r")
-CANONICAL_OUTPUTS = ("x", "y", "psi", "u_r", "v_r", "r")
 
 
-def builtin_models() -> list[str]:
-    """Models under `fmus/` that the FMU builder can build (each has a model.json)."""
-    if not FMU_SOURCES.is_dir():
-        return []
-    return sorted(entry.name for entry in FMU_SOURCES.iterdir() if (entry / "model.json").is_file())
-
-
-class PortBinding(StrictModel):
+class PortBindingSpec(StrictModel):
     """One canonical port carried by one FMU variable, with a linear change of units:
     inputs ``fmu_value = scale * canonical + offset``, outputs
-    ``canonical = scale * fmu_value + offset`` (as `cosim.plant.ports.PortBinding`).
+    ``canonical = scale * fmu_value + offset`` (it resolves to a `cosim.plant.ports.PortBinding`).
     A bare string is shorthand for ``{variable: <string>}``.
     """
 
@@ -63,34 +55,34 @@ class PortBinding(StrictModel):
 
 
 def _identity(name: str) -> Any:
-    return Field(default_factory=lambda: PortBinding(variable=name))
+    return Field(default_factory=lambda: PortBindingSpec(variable=name))
 
 
 class InputPorts(StrictModel):
-    tau_u: PortBinding = _identity("tau_u")
-    tau_v: PortBinding = _identity("tau_v")
-    tau_r: PortBinding = _identity("tau_r")
+    tau_u: PortBindingSpec = _identity("tau_u")
+    tau_v: PortBindingSpec = _identity("tau_v")
+    tau_r: PortBindingSpec = _identity("tau_r")
 
 
 class OutputPorts(StrictModel):
-    x: PortBinding = _identity("x")
-    y: PortBinding = _identity("y")
-    psi: PortBinding = _identity("psi")
-    u_r: PortBinding = _identity("u_r")
-    v_r: PortBinding = _identity("v_r")
-    r: PortBinding = _identity("r")
+    x: PortBindingSpec = _identity("x")
+    y: PortBindingSpec = _identity("y")
+    psi: PortBindingSpec = _identity("psi")
+    u_r: PortBindingSpec = _identity("u_r")
+    v_r: PortBindingSpec = _identity("v_r")
+    r: PortBindingSpec = _identity("r")
 
 
-class PortMap(StrictModel):
+class PortMapSpec(StrictModel):
     """Canonical port -> FMU variable; ports left out are carried by the variable of their name."""
 
     inputs: InputPorts = Field(default_factory=InputPorts)
     outputs: OutputPorts = Field(default_factory=OutputPorts)
 
     @model_validator(mode="after")
-    def _inputs_distinct(self) -> PortMap:
+    def _inputs_distinct(self) -> PortMapSpec:
         owner: dict[str, str] = {}
-        for port in CANONICAL_INPUTS:
+        for port in VESSEL_INPUTS:
             variable = getattr(self.inputs, port).variable
             if variable in owner:
                 raise located(
@@ -121,7 +113,7 @@ class FmuSpec(StrictModel):
     fmi_version: Literal[2, 3] | None = 2
     interface: Literal["me", "cs", "auto"] = "me"
     solver: SolverSpec = Field(default_factory=SolverSpec)
-    port_map: PortMap = Field(default_factory=PortMap)
+    port_map: PortMapSpec = Field(default_factory=PortMapSpec)
     parameters: dict[VariableName, Number] = Field(default_factory=dict)
     current_parameters: CurrentParameters | None = Field(default_factory=CurrentParameters)
 
@@ -130,11 +122,11 @@ class FmuSpec(StrictModel):
     def _path_exists(cls, value: str) -> str:
         if value.startswith(BUILTIN_PREFIX):
             model = value[len(BUILTIN_PREFIX):]
-            available = builtin_models()
+            available = BUILTIN_MODELS
             if model not in available:
                 raise located(
                     f"unknown builtin model {model!r}{suggestion(model, available)}"
-                    f" (available: {', '.join(available) or 'none'})"
+                    f" (available: {', '.join(available)})"
                 )
             return value
         if not value:

@@ -1,18 +1,16 @@
-"""Per-vessel views of a scenario with nothing left to look up: what plants and agents build from."""
+"""A vessel's plant with nothing left to look up: the FMU, how to step it, how its variables map
+onto the canonical ports (as the plant layer's own types), and the parameters to set."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
 
-from cosim.config.fmu import CANONICAL_INPUTS, CANONICAL_OUTPUTS, BUILTIN_PREFIX, FmuSpec, PortBinding, SolverSpec
-from cosim.config.paths import PathSpecBase, build_path
-
-if TYPE_CHECKING:
-    from agents.paths import DesiredPath
-    from cosim.config.scenario import InitialState
+from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
+from cosim.config.fmu import BUILTIN_PREFIX, FmuSpec, PortBindingSpec
+from cosim.plant.ports import PortBinding, PortMap
+from cosim.plant.solver import SolverSettings
 
 
 @dataclass(frozen=True)
@@ -23,9 +21,8 @@ class ResolvedFmu:
     path: str  # an absolute file path, or "builtin:<model>"
     fmi_version: int | None
     interface: str
-    solver: SolverSpec
-    inputs: Mapping[str, PortBinding]  # canonical input -> FMU variable, in canonical order
-    outputs: Mapping[str, PortBinding]  # canonical output -> FMU variable, in canonical order
+    solver: SolverSettings
+    port_map: PortMap  # canonical port -> FMU variable, in canonical order
     parameters: Mapping[str, float]
 
     @property
@@ -33,32 +30,24 @@ class ResolvedFmu:
         return self.path[len(BUILTIN_PREFIX):] if self.path.startswith(BUILTIN_PREFIX) else None
 
 
+def _binding(spec: PortBindingSpec) -> PortBinding:
+    return PortBinding(spec.variable, spec.scale, spec.offset)
+
+
 def resolve_fmu(spec: FmuSpec, u_c: float, v_c: float) -> ResolvedFmu:
     parameters = dict(spec.parameters)
     if spec.current_parameters is not None:
         parameters[spec.current_parameters.u_c] = u_c
         parameters[spec.current_parameters.v_c] = v_c
+    ports = spec.port_map
     return ResolvedFmu(
         path=spec.path,
         fmi_version=spec.fmi_version,
         interface=spec.interface,
-        solver=spec.solver,
-        inputs=MappingProxyType({p: getattr(spec.port_map.inputs, p) for p in CANONICAL_INPUTS}),
-        outputs=MappingProxyType({p: getattr(spec.port_map.outputs, p) for p in CANONICAL_OUTPUTS}),
+        solver=SolverSettings(method=spec.solver.method, substeps=spec.solver.substeps, rtol=spec.solver.rtol),
+        port_map=PortMap(
+            inputs={port: _binding(getattr(ports.inputs, port)) for port in VESSEL_INPUTS},
+            outputs={port: _binding(getattr(ports.outputs, port)) for port in VESSEL_OUTPUTS},
+        ),
         parameters=MappingProxyType(parameters),
     )
-
-
-@dataclass(frozen=True)
-class ResolvedVessel:
-    index: int  # position in `vessels`, the numbering of edge_indices()
-    id: str
-    path: PathSpecBase
-    R: float
-    initial: InitialState  # canonical plant start values
-    fmu: ResolvedFmu
-    neighbours: tuple[int, ...]  # indices, sorted
-    controller: Any  # what the controller spec resolved (CpfVesselSettings for "cpf")
-
-    def build_path(self) -> DesiredPath:
-        return build_path(self.path)

@@ -1,9 +1,8 @@
 """The scenario: one validated, immutable description of a run.
 
 Defaults live here (and in the section models this module uses) and nowhere else; they are
-the paper's section-7 values where the paper has one. `Scenario.resolved_vessels()` is what
-the rest of the system consumes: every vessel with fleet defaults merged in and its gains
-resolved to plain numbers.
+the paper's section-7 values where the paper has one. `cosim.plan.make_plan` resolves a
+scenario once into the plain values the rest of the system consumes.
 """
 
 from __future__ import annotations
@@ -16,8 +15,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, Field, field_validator, model_validator
 
-from cosim.config import cpf as _cpf  # noqa: F401  (registers the paper's controller)
-from cosim.config.controllers import ControllerField, default_controller
+from agents.errors import ControllerSettingsError
+from agents.graph import topology_edges
+from agents.vessel_agent import VESSEL_OUTPUTS
 from cosim.config.fields import (
     Flag,
     NonNegativeInt,
@@ -34,12 +34,11 @@ from cosim.config.fields import (
     located,
     pattern_text,
 )
-from cosim.config.fmu import CANONICAL_OUTPUTS, FmuSpec
+from cosim.config.fmu import FmuSpec
 from cosim.config.merge import deep_merge
 from cosim.config.paths import PathSpec, build_path
-from cosim.config.resolved import ResolvedVessel, resolve_fmu
 from cosim.config.yaml_io import dump_yaml
-from agents.errors import ControllerSettingsError
+from cosim.controllers.registry import ControllerField, default_controller
 from cosim.transport.keys import FORBIDDEN_KEY_CHARS
 
 #: Relative tolerance on duration / step being a whole number of steps.
@@ -106,7 +105,7 @@ class InitialState(StrictModel):
 
     def values(self) -> tuple[float, ...]:
         """In canonical output order (x, y, psi, u_r, v_r, r)."""
-        return tuple(getattr(self, name) for name in CANONICAL_OUTPUTS)
+        return tuple(getattr(self, name) for name in VESSEL_OUTPUTS)
 
 
 class InitialController(StrictModel):
@@ -288,8 +287,6 @@ class Scenario(StrictModel):
 
     def _check_graph(self, ids: list[str]) -> None:
         if self.graph.edges is None:
-            from agents.graph import topology_edges
-
             try:
                 topology_edges(self.graph.topology, len(ids))
             except ControllerSettingsError as error:
@@ -318,31 +315,10 @@ class Scenario(StrictModel):
     def edge_indices(self) -> list[tuple[int, int]]:
         """Undirected edges as (i, j), i < j, over the order of `vessels`."""
         if self.graph.edges is None:
-            from agents.graph import topology_edges
-
             return topology_edges(self.graph.topology, len(self.vessels))
         index = {vessel.id: i for i, vessel in enumerate(self.vessels)}
         pairs = ((index[a], index[b]) for a, b in self.graph.edges)
         return [(min(i, j), max(i, j)) for i, j in pairs]
-
-    def resolved_vessels(self) -> list[ResolvedVessel]:
-        edges = self.edge_indices()
-        resolved = []
-        for i, vessel in enumerate(self.vessels):
-            neighbours = sorted({j for a, b in edges for j in (a, b) if i in (a, b) and j != i})
-            resolved.append(
-                ResolvedVessel(
-                    index=i,
-                    id=vessel.id,
-                    path=vessel.path,
-                    R=vessel.R,
-                    initial=vessel.initial,
-                    fmu=resolve_fmu(vessel.fmu, self.current.u_c, self.current.v_c),
-                    neighbours=tuple(neighbours),
-                    controller=self.controller.vessel_settings(self, i),
-                )
-            )
-        return resolved
 
     def log_path(self, run_id: str) -> Path:
         return self.log.format(self.name, run_id, self.seed)

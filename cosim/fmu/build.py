@@ -29,7 +29,10 @@ from xml.etree import ElementTree as ET
 from cosim.errors import FmuError
 from cosim.locations import FMU_SOURCES, build_dir
 
-MODELS: tuple[str, ...] = ("vessel3dof", "bouncing_ball")
+# Every folder of fmus/ with a variable table is a model the builder can build.
+BUILTIN_MODELS: tuple[str, ...] = tuple(
+    sorted(entry.name for entry in FMU_SOURCES.iterdir() if (entry / "model.json").is_file())
+)
 FMI_VERSIONS: tuple[int, ...] = (2, 3)
 
 COMMON_SOURCES = FMU_SOURCES / "common"
@@ -135,8 +138,8 @@ class ModelSpec:
 
 
 def _check_model(model: str) -> None:
-    if model not in MODELS:
-        raise FmuError(f"unknown FMU model {model!r}: expected one of {', '.join(MODELS)}")
+    if model not in BUILTIN_MODELS:
+        raise FmuError(f"unknown FMU model {model!r}: expected one of {', '.join(BUILTIN_MODELS)}")
 
 
 def _check_version(fmi_version: int) -> None:

@@ -7,7 +7,7 @@ import zipfile
 from pathlib import Path
 
 from cosim.errors import FmuError
-from cosim.fmu.build import FMI_VERSIONS, MODELS, build_fmu
+from cosim.fmu.build import FMI_VERSIONS, BUILTIN_MODELS, build_fmu
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,7 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     verbs = fmu.add_subparsers(dest="fmu_verb", required=True, metavar="ACTION")
 
     build = verbs.add_parser("build", help="compile the project's FMUs from fmus/ (cached unless --force)")
-    build.add_argument("--model", default="all", choices=(*MODELS, "all"), help="model to build (default: all)")
+    build.add_argument("--model", default="all", choices=(*BUILTIN_MODELS, "all"), help="model to build (default: all)")
     build.add_argument("--fmi", default="all", choices=("2", "3", "all"), help="FMI version (default: all)")
     build.add_argument("--force", action="store_true", help="rebuild even if the cached FMU is up to date")
     build.set_defaults(handler=_build)
@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
-    models = MODELS if args.model == "all" else (args.model,)
+    models = BUILTIN_MODELS if args.model == "all" else (args.model,)
     versions = FMI_VERSIONS if args.fmi == "all" else (int(args.fmi),)
     for model in models:
         for version in versions:

@@ -18,7 +18,7 @@ from fmpy.sundials.libraries import sundials_cvode
 from cosim.errors import FmuError
 from cosim.plant.events import MAX_EVENTS_PER_STEP, handle_event, termination
 from cosim.plant.fmi_access import FmiAccess
-from cosim.plant.solver_spec import SolverSpec
+from cosim.plant.solver import SolverSettings
 
 # fmpy binds most of CVode but not CVodeSetStopTime, which keeps CVode from stepping past a
 # time event (where the FMU's equations may not hold yet)
@@ -39,7 +39,7 @@ class _HeldInputs:
 class CvodeStepper:
     """Integrates the FMU with CVode to relative tolerance ``spec.rtol``."""
 
-    def __init__(self, access: FmiAccess, spec: SolverSpec, start_time: float, next_time_event: float | None) -> None:
+    def __init__(self, access: FmiAccess, spec: SolverSettings, start_time: float, next_time_event: float | None) -> None:
         self.access = access
         self.next_time_event = next_time_event
         self._failure: FmuError | None = None

@@ -17,13 +17,13 @@ from cosim.errors import FmuError
 from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, locate_state_event, termination
 from cosim.plant.fmi_access import FmiAccess
 from cosim.plant.rk4_kernel import plain_substep
-from cosim.plant.solver_spec import SolverSpec
+from cosim.plant.solver import SolverSettings
 
 
 class Rk4Stepper:
     """Integrates the FMU with RK4, ``substeps`` equal sub-steps per macro step."""
 
-    def __init__(self, access: FmiAccess, spec: SolverSpec, next_time_event: float | None) -> None:
+    def __init__(self, access: FmiAccess, spec: SolverSettings, next_time_event: float | None) -> None:
         self.access = access
         self.substeps = spec.substeps
         self.event_tolerance = spec.event_tolerance

@@ -25,7 +25,7 @@ from cosim.plant.fmi_access import FmiAccess, RealBlock, open_access
 from cosim.plant.me_cvode import CvodeStepper
 from cosim.plant.me_rk4 import Rk4Stepper
 from cosim.plant.ports import PortBinding, PortMap
-from cosim.plant.solver_spec import SolverSpec
+from cosim.plant.solver import SolverSettings
 
 _TIME_TOLERANCE = 1e-9
 _STATE_MAGIC = b"COSIMPS1"
@@ -280,7 +280,7 @@ def open_plant(
     port_map: PortMap | None = None,
     interface: Literal["auto", "me", "cs"] = "auto",
     fmi_version: Literal[2, 3] | None = None,
-    solver: SolverSpec = SolverSpec(),
+    solver: SolverSettings = SolverSettings(),
     parameters: Mapping[str, float] | None = None,
     start_values: Mapping[str, float] | None = None,
     start_time: float = 0.0,
@@ -329,7 +329,7 @@ def _bindings(
     return [bindings[n] for n in names]
 
 
-def _stepper(description: FmuDescription, access: FmiAccess, solver: SolverSpec, start_time: float) -> Stepper:
+def _stepper(description: FmuDescription, access: FmiAccess, solver: SolverSettings, start_time: float) -> Stepper:
     if description.kind == "cs":
         return CsStepper(access)
     next_time_event = event_iteration(access)  # the FMU leaves initialization in event mode

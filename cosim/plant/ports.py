@@ -1,7 +1,7 @@
-"""Canonical vessel ports and the map from them onto an FMU's own variable names.
+"""The map from a plant's ports (the names its user works in) onto an FMU's own variable names.
 
-A scenario names which FMU variable carries each canonical port, with a linear change of
-units, so a third-party FMU swaps in by configuration alone (DESIGN.md, "Plant").
+A scenario names which FMU variable carries each canonical vessel port, with a linear change of
+units, so a third-party FMU swaps in by configuration alone.
 """
 
 from __future__ import annotations
@@ -9,10 +9,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-
-VESSEL_INPUTS: tuple[str, ...] = ("tau_u", "tau_v", "tau_r")
-VESSEL_OUTPUTS: tuple[str, ...] = ("x", "y", "psi", "u_r", "v_r", "r")
-
 
 @dataclass(frozen=True)
 class PortBinding:

@@ -1,59 +1,37 @@
-"""The step protocol in one process: the default transport and the reference for Zenoh.
+"""The lockstep protocol in one process: the default transport and the reference for Zenoh.
 
-Messages travel through a bus keyed exactly like the Zenoh key space (one key per directed
-edge) and framed with their tick, so both transports hand agents the same bytes.
+Messages go straight from each agent's cycle into its out-neighbours' inboxes, framed with their
+tick exactly as on Zenoh, so both transports hand agents the same bytes.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
-from cosim.transport import frames
-from cosim.transport.keys import RunKeys
+from cosim.transport.lockstep import AgentCycle
 from cosim.transport.protocol import StepAgent
 
 
-class InProcessBus:
-    """Edge key -> frames by tick. Taking a frame removes it, so nothing is read twice."""
+class InProcessTransport:
+    """Agents hosted here, stepped in vessel order."""
 
-    def __init__(self) -> None:
-        self._frames: dict[str, dict[int, bytes]] = {}
+    def __init__(self, agents: Sequence[StepAgent]) -> None:
+        self.cycles = {agent.vessel_id: AgentCycle(agent) for agent in agents}
 
-    def put(self, key: str, frame: bytes) -> None:
-        tick, _ = frames.unpack(frame)
-        self._frames.setdefault(key, {}).setdefault(tick, frame)
+    def start(self) -> None:
+        """Nothing to wait for: the agents' plants were loaded when they were built."""
 
-    def take(self, key: str, tick: int) -> bytes:
-        try:
-            frame = self._frames[key].pop(tick)
-        except KeyError:
-            raise LookupError(f"no message on {key} for tick {tick}") from None
-        return frames.unpack(frame)[1]
+    def release(self, tick: int) -> None:
+        for vessel_id, cycle in self.cycles.items():
+            frame = cycle.first_message() if tick == 0 else cycle.finish(tick - 1)
+            for target in cycle.agent.out_neighbours:
+                self.cycles[target].offer(vessel_id, frame)
 
-
-def run_inprocess(
-    agents: Sequence[StepAgent],
-    keys: RunKeys,
-    ticks: int,
-    on_records: Callable[[int, dict[str, bytes]], None],
-) -> None:
-    """Drive `ticks` lockstep ticks; each agent sees the calls in the protocol's order."""
-    bus = InProcessBus()
-
-    def publish(tick: int) -> None:
-        for agent in agents:
-            frame = frames.pack(tick, agent.message(tick))
-            for target in agent.out_neighbours:
-                bus.put(keys.edge(agent.vessel_id, target), frame)
-
-    publish(0)
-    for tick in range(ticks):
+    def collect(self, tick: int) -> dict[str, bytes]:
         records = {}
-        for agent in agents:
-            inbox = {source: bus.take(keys.edge(source, agent.vessel_id), tick) for source in agent.in_neighbours}
-            records[agent.vessel_id] = agent.step(tick, inbox)
-        for agent in agents:
-            agent.advance(tick)
-        if tick + 1 < ticks:
-            publish(tick + 1)
-        on_records(tick, records)
+        for vessel_id, cycle in self.cycles.items():
+            missing = cycle.missing(tick)
+            if missing:
+                raise LookupError(f"agent {vessel_id}: no message from {', '.join(missing)} for tick {tick}")
+            records[vessel_id] = cycle.step(tick)
+        return records

@@ -1,17 +1,10 @@
-"""The lockstep step protocol, independent of any transport.
+"""The pieces of the lockstep protocol that do not depend on a transport: the agent as the
+protocol sees it, the inbox that files frames by tick, the events a networked loop waits on,
+and the status an agent reports when asked why it is late. The tick order itself is
+`cosim.transport.lockstep`.
 
-Per tick k: every agent, once it holds every in-neighbour's message of tick k, calls
-`step(k, inbox)`; when the orchestrator's clock k comes it sends the record, then calls
-`advance(k)` (its plant's step over [t_k, t_k+1]) and sends `message(k + 1)` on each of its
-out-edges at once, so its neighbours can compute tick k + 1 before clock k + 1 comes. The orchestrator collects every
-record of tick k, releases clock k + 1, and hands tick k's records to the log in vessel order
-while the agents step their plants. Tick 0's messages go out on clock 0. After the last tick
-the orchestrator sends stop with a reason.
-
-Nothing depends on timing: each agent's calls come in the same order on every transport
-(message k, step k, advance k, message k + 1, ...), and the records of a tick are logged only
-once all of them are in. Agents are sans-IO: they never see the transport, so one agent class runs unchanged
-in-process and across machines, with bit-identical results.
+Agents are sans-IO: they never see the transport, so one agent class runs unchanged in-process
+and across machines, with bit-identical results.
 """
 
 from __future__ import annotations
@@ -117,6 +110,7 @@ class EventKind(enum.Enum):
     CLOCK = "clock"  # a framed clock tick or stop
     ALIVE = "alive"  # a liveliness token appeared; `source` is its key
     GONE = "gone"  # a liveliness token disappeared; `source` is its key
+    EXITED = "exited"  # a supervised agent process ended; `source` is its vessel, `data` its last words
 
 
 class Event(NamedTuple):

@@ -16,6 +16,7 @@ import zenoh
 from cosim.errors import RunFault
 from cosim.transport import frames
 from cosim.transport.keys import RunKeys
+from cosim.transport.lockstep import AgentCycle
 from cosim.transport.protocol import (
     COMPLETED,
     READY_TICK,
@@ -25,7 +26,6 @@ from cosim.transport.protocol import (
     Mailbox,
     Phase,
     StepAgent,
-    TickInbox,
 )
 from cosim.transport.zenoh_session import (
     ZenohSettings,
@@ -96,7 +96,7 @@ class _AgentLoop:
         self.mailbox = mailbox
         self.edges = edges
         self.record = record
-        self.inbox = TickInbox(agent.in_neighbours)
+        self.cycle = AgentCycle(agent)
         self.alive: set[str] = set()
         self.latest_clock = -1
         self.tick = 0
@@ -110,7 +110,7 @@ class _AgentLoop:
             self._await_start(start_timeout)
             self.record.put(frames.pack(READY_TICK))
             self._await_clock(0, start_timeout)
-            self._send_message(0)
+            self._send(self.cycle.first_message())
             while True:
                 record = self._compute(self.tick, tick_timeout)
                 # Lockstep: a tick's record leaves only on that tick's clock. Computing it first
@@ -118,8 +118,7 @@ class _AgentLoop:
                 # arithmetic off the clock's critical path; the result is the same either way.
                 self._await_clock(self.tick, tick_timeout)
                 self.record.put(frames.pack(self.tick, record))
-                self.agent.advance(self.tick)
-                self._send_message(self.tick + 1)
+                self._send(self.cycle.finish(self.tick))
                 self.tick += 1
         except _Stopped as stop:
             if stop.reason == COMPLETED:
@@ -149,22 +148,21 @@ class _AgentLoop:
         if self.latest_clock > tick:
             raise RunFault(f"agent {self.me}: clock jumped to tick {self.latest_clock} while at tick {tick}")
 
-    def _send_message(self, tick: int) -> None:
-        message = frames.pack(tick, self.agent.message(tick))
+    def _send(self, frame: bytes) -> None:
         for publisher in self.edges.values():
-            publisher.put(message)
+            publisher.put(frame)
 
     def _compute(self, tick: int, timeout: float) -> bytes:
         """The record of tick `tick`, from every in-neighbour's message of that tick."""
         deadline = time.monotonic() + timeout
-        while missing := self.inbox.missing(tick):
+        while missing := self.cycle.missing(tick):
             self.status = AgentStatus(tick, Phase.MESSAGES, missing)
             if not self._handle_next(deadline):
                 raise RunFault(
                     f"agent {self.me}: no message from {', '.join(missing)} for tick {tick} within {timeout} s"
                 )
         self.status = AgentStatus(tick, Phase.STEPPING)
-        return self.agent.step(tick, self.inbox.take(tick))
+        return self.cycle.step(tick)
 
     def _handle_next(self, deadline: float) -> bool:
         """Handle one event; False once the deadline passed without any."""
@@ -176,8 +174,7 @@ class _AgentLoop:
 
     def _handle(self, event: Event) -> None:
         if event.kind is EventKind.FRAME:
-            tick, payload = frames.unpack(event.data)
-            self.inbox.offer(event.source, tick, payload)
+            self.cycle.offer(event.source, event.data)
         elif event.kind is EventKind.CLOCK:
             tick, payload = frames.unpack(event.data)
             if tick == frames.STOP_TICK:

@@ -60,50 +60,73 @@ class _AgentFault(RunFault):
         self.culprits = frozenset(culprits)
 
 
-def run_orchestrator(
-    vessel_ids: Sequence[str],
-    keys: RunKeys,
-    settings: ZenohSettings,
-    *,
-    ticks: int,
-    on_records: Callable[[int, dict[str, bytes]], None],
-    deadline: float = 10.0,
-    start_timeout: float = 30.0,
-) -> None:
-    """Clock `ticks` lockstep ticks; after each, call `on_records(tick, records in vessel_ids order)`.
+class ZenohOrchestrator:
+    """The orchestrator's end of a run over Zenoh, as a `Transport` in a `with` block.
 
-    Raises RunFault naming the agent (and tick) that died, stayed silent past `deadline`, or did
-    not get ready within `start_timeout`; the agents still running are sent stop first.
+    Leaving the block sends stop to the agents: "completed" after a clean run, the fault's
+    reason otherwise (sparing the culprits the wait). Whoever supervises agent processes posts an
+    EXITED event to the `mailbox` when one ends, so it is named at once, in its own words.
     """
-    check_prefix(keys, settings)
-    vessels = tuple(vessel_ids)
-    if not vessels or len(set(vessels)) != len(vessels):
-        raise ValueError(f"vessel ids must be unique and at least one: {list(vessels)}")
-    if ticks < 0:
-        raise ValueError(f"ticks must be >= 0, got {ticks}")
-    mailbox = Mailbox()
-    with open_session(settings) as session, ExitStack() as declared:
-        for vessel in vessels:
-            declared.enter_context(subscribe_frames(session, keys.record(vessel), mailbox, EventKind.FRAME, vessel))
-        declared.enter_context(subscribe_liveliness(session, keys.agents_alive, mailbox))
-        clock = declare_lockstep_publisher(session, keys.clock)
-        declared.enter_context(session.liveliness().declare_token(keys.orchestrator_alive))
-        loop = _Clock(vessels, keys, mailbox, clock, lambda: _ask_statuses(session, keys, vessels))
-        try:
-            loop.await_ready(start_timeout)
-            if ticks:
-                clock.put(frames.pack(0))
-            for tick in range(ticks):
-                records = loop.collect(tick, deadline)
-                if tick + 1 < ticks:
-                    clock.put(frames.pack(tick + 1))  # the agents step while this tick is logged
-                on_records(tick, records)
-        except BaseException as error:
-            reason = str(error) if isinstance(error, RunFault) else f"orchestrator failed: {error!r}"
-            culprits = error.culprits if isinstance(error, _AgentFault) else frozenset()
-            loop.stop(reason, spare=culprits)
-            raise
-        loop.stop(COMPLETED, spare=frozenset())
+
+    def __init__(
+        self,
+        vessel_ids: Sequence[str],
+        keys: RunKeys,
+        settings: ZenohSettings,
+        *,
+        deadline: float = 10.0,
+        start_timeout: float = 30.0,
+        mailbox: Mailbox | None = None,
+    ) -> None:
+        check_prefix(keys, settings)
+        vessels = tuple(vessel_ids)
+        if not vessels or len(set(vessels)) != len(vessels):
+            raise ValueError(f"vessel ids must be unique and at least one: {list(vessels)}")
+        self.vessels = vessels
+        self.keys = keys
+        self.settings = settings
+        self.deadline = deadline
+        self.start_timeout = start_timeout
+        self.mailbox = Mailbox() if mailbox is None else mailbox
+        self._stack = ExitStack()
+        self._loop: _Clock | None = None
+
+    def __enter__(self) -> ZenohOrchestrator:
+        keys, mailbox = self.keys, self.mailbox
+        with ExitStack() as stack:
+            session = stack.enter_context(open_session(self.settings))
+            for vessel in self.vessels:
+                stack.enter_context(subscribe_frames(session, keys.record(vessel), mailbox, EventKind.FRAME, vessel))
+            stack.enter_context(subscribe_liveliness(session, keys.agents_alive, mailbox))
+            clock = declare_lockstep_publisher(session, keys.clock)
+            stack.enter_context(session.liveliness().declare_token(keys.orchestrator_alive))
+            self._loop = _Clock(self.vessels, keys, mailbox, clock, lambda: _ask_statuses(session, keys, self.vessels))
+            self._stack = stack.pop_all()
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None, trace: object) -> None:
+        with self._stack:
+            if self._loop is not None:
+                if error is None:
+                    self._loop.stop(COMPLETED, spare=frozenset())
+                else:
+                    reason = str(error) if isinstance(error, RunFault) else f"orchestrator failed: {error!r}"
+                    culprits = error.culprits if isinstance(error, _AgentFault) else frozenset()
+                    self._loop.stop(reason, spare=culprits)
+
+    def start(self) -> None:
+        self._clock().await_ready(self.start_timeout)
+
+    def release(self, tick: int) -> None:
+        self._clock().clock.put(frames.pack(tick))
+
+    def collect(self, tick: int) -> dict[str, bytes]:
+        return self._clock().collect(tick, self.deadline)
+
+    def _clock(self) -> _Clock:
+        if self._loop is None:
+            raise RuntimeError("the orchestrator is used outside its `with` block")
+        return self._loop
 
 
 def _ask_statuses(session: zenoh.Session, keys: RunKeys, vessels: tuple[str, ...]) -> dict[str, AgentStatus]:
@@ -147,6 +170,8 @@ class _Clock:
                 tick, _ = frames.unpack(event.data)
                 if tick == READY_TICK:
                     self.ready.add(event.source)
+            elif event.kind is EventKind.EXITED:
+                raise _AgentFault(event.data.decode("utf-8", errors="replace"), [event.source])
             elif self._liveliness(event.kind, event.source) == "died":
                 vessel = self.vessel_of_token[event.source]
                 raise _AgentFault(f"agent {vessel} died during start-up (liveliness lost)", [vessel])
@@ -173,6 +198,8 @@ class _Clock:
                 record_tick, payload = frames.unpack(event.data)
                 if record_tick != READY_TICK:
                     self.inbox.offer(event.source, record_tick, payload)
+            elif event.kind is EventKind.EXITED:
+                raise _AgentFault(f"{event.data.decode('utf-8', errors='replace')} (at tick {tick})", [event.source])
             elif self._liveliness(event.kind, event.source) == "died":
                 vessel = self.vessel_of_token[event.source]
                 raise _AgentFault(f"agent {vessel} died at tick {tick} (liveliness lost)", [vessel])

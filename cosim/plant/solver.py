@@ -11,7 +11,7 @@ SolverMethod = Literal["rk4", "cvode"]
 
 
 @dataclass(frozen=True)
-class SolverSpec:
+class SolverSettings:
     """Integrator choice for model exchange.
 
     ``rk4``: fixed step, ``substeps`` per macro step, deterministic (the default).

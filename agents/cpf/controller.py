@@ -1,0 +1,95 @@
+"""The paper's CPF law packaged as a `ControlLaw` an agent can host.
+
+It keeps the controller state c between ticks, shares xi with the neighbours, and reports what
+the paper's figures and the composite Lyapunov function need. The evaluation truth it may be
+given (the plant's true current and damping) serves V3 in the log only; it never enters the law.
+
+Every tick runs in plain floats from the plant's outputs to the record (see `CpfLaw.terms_held`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from agents.cpf.law import CpfGains, CpfLaw, HeldPlant, lyapunov_V3
+from agents.cpf.settings import CpfVesselSettings, EvaluationTruth
+from agents.paths import DesiredPath
+
+CPF_RECORD_FIELDS = {
+    "eta_d": 3,
+    "z1": 3,
+    "z2": 3,
+    "gamma": 1,
+    "gamma_dot": 1,
+    "xi": 1,
+    "zeta": 1,
+    "mu": 1,
+    "nu_c_hat": 2,
+    "phi_hat": 4,
+    "V3": 1,
+}
+CPF_MESSAGE_SIZE = 1  # xi
+
+
+class CpfController:
+    record_fields = CPF_RECORD_FIELDS
+    message_size = CPF_MESSAGE_SIZE
+
+    def __init__(self, law: CpfLaw, c0: Sequence[float], truth: EvaluationTruth | None) -> None:
+        self.law = law
+        self._c = [float(value) for value in c0]
+        self._truth = truth
+        # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
+        self._held: tuple[HeldPlant, list[float], list[float]] | None = None
+        self._M = tuple(tuple(row) for row in law.model.M.tolist())
+        self._Sigma = tuple(law.gains.Sigma.tolist())
+        self._Gamma = tuple(law.gains.Gamma.tolist())
+
+    @property
+    def c(self) -> tuple[float, ...]:
+        """The controller state: gamma, gamma_dot, nu_c_hat (2), phi_hat (4)."""
+        return tuple(self._c)
+
+    def message(self) -> tuple[float]:
+        return (self._c[0] / self.law.R,)
+
+    def control(
+        self, t: float, outputs: Sequence[float], neighbour_messages: Sequence[Sequence[float]]
+    ) -> tuple[tuple[float, float, float], list[float]]:
+        law, c = self.law, self._c
+        x, y, psi, u, v, r = outputs  # the canonical VESSEL_OUTPUTS: eta then nu_r
+        held = law.hold(x, y, psi, u, v, r)
+        neighbour_xi = [m[0] for m in neighbour_messages]
+        q = law.terms_held(held, c, neighbour_xi)
+        self._held = (held, neighbour_xi, q.c_dot)
+        # In CPF_RECORD_FIELDS order: eta_d, z1, z2, gamma, gamma_dot, xi, zeta, mu, nu_c_hat, phi_hat, V3.
+        record = [*q.eta_d, *q.z1, *q.z2, c[0], c[1], q.xi, q.zeta, q.mu, *c[2:], self._V3(q.z1, q.z2)]
+        return q.tau, record
+
+    def _V3(self, z1: Sequence[float], z2: Sequence[float]) -> float:
+        if self._truth is None:
+            return math.nan
+        c = self._c
+        (uc, vc), (p1, p2, p3, p4) = self._truth.current, self._truth.phi_u
+        return lyapunov_V3(
+            z1, z2, self._M,
+            (uc - c[2], vc - c[3]), (p1 - c[4], p2 - c[5], p3 - c[6], p4 - c[7]),
+            self._Sigma, self._Gamma,
+        )
+
+    def advance(self, h: float) -> None:
+        if self._held is None:
+            raise RuntimeError("advance() before control(): nothing to hold over the step")
+        held, neighbour_xi, c_dot = self._held
+        self._c = self.law.integrate(held, self._c, c_dot, neighbour_xi, h)
+        self._held = None
+
+
+def build_cpf_controller(settings: CpfVesselSettings, path: DesiredPath) -> CpfController:
+    """One vessel's CPF controller from its resolved settings and its desired path."""
+    s = settings
+    gains = CpfGains(K1=s.K1, K2=s.K2, Sigma=s.Sigma, Gamma=s.Gamma, e=s.e, b=s.b, d=s.d, v_L=s.v_L)
+    law = CpfLaw(path, s.R, gains, s.model)
+    c0 = (s.gamma0, s.gamma_dot0, *s.nu_c_hat0, *s.phi_hat0)
+    return CpfController(law, c0, s.truth)

@@ -1,0 +1,47 @@
+"""One vessel's CPF controller settings as plain values: what the framework resolves a scenario
+to, and all the controller library needs to build the vessel's law."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from agents.cpf.model import NominalModel
+
+Triple = tuple[float, float, float]
+Quadruple = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class EvaluationTruth:
+    """The true current (u_c, v_c) and uncertain parameters phi_u = (X_|u|u, Y_uv, Y_ur, N_|r|r)
+    of the vessel's plant. It scores the estimates (V3 and the estimate errors in the log);
+    the control law never sees it."""
+
+    current: tuple[float, float]
+    phi_u: Quadruple
+
+
+@dataclass(frozen=True)
+class CpfVesselSettings:
+    """Gains as their diagonals; e, b, d are this vessel's entries of E, B, D."""
+
+    v_L: float
+    R: float
+    K1: Triple
+    K2: Triple
+    Sigma: Triple
+    Gamma: Quadruple
+    e: float
+    b: float
+    d: float
+    model: NominalModel
+    gamma0: float
+    gamma_dot0: float
+    nu_c_hat0: tuple[float, float]
+    phi_hat0: Quadruple
+    truth: EvaluationTruth | None  # None when the plant's parameters are unknown here
+
+    @property
+    def v_d(self) -> float:
+        """Desired path speed R_i v_L."""
+        return self.R * self.v_L

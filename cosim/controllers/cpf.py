@@ -1,0 +1,283 @@
+"""The paper's cooperative path-following controller (`type: cpf`) in the framework: its
+scenario section, and how a run of it is measured, summarised and drawn.
+
+Every default is the paper's section-7 value, so a scenario that only lists vessels and paths
+runs the paper's controller. The law itself is `agents.cpf`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Literal
+
+import numpy as np
+from pydantic import BeforeValidator, Field
+
+from agents.cpf.fleet import CpfFleet
+from agents.cpf.law import estimate_signs, initial_estimates
+from agents.cpf.model import PAPER_VESSEL, NominalModel
+from agents.cpf.settings import CpfVesselSettings, EvaluationTruth
+from agents.errors import ControllerSettingsError
+from agents.graph import Edge, require_connected
+from cosim.config.fields import (
+    Diagonal3,
+    NonNegativeNumber,
+    Number,
+    PerVessel,
+    PositiveNumber,
+    StrictModel,
+    expected,
+    fixed_list,
+    is_number,
+    located,
+)
+from cosim.controllers.spec import ControllerSpec, SummaryTable
+from cosim.errors import ConfigError
+
+if TYPE_CHECKING:
+    from cosim.config.scenario import Scenario
+    from cosim.log.reader import RunLog
+
+# The plant parameters phi_u = (X_|u|u, Y_uv, Y_ur, N_|r|r) are read by these names.
+PHI_U_PARAMETERS = ("X_uu", "Y_uv", "Y_ur", "N_rr")
+
+# A vessel counts as converged when it is on its path, at its speed and in formation.
+Z1_TOLERANCE = 0.5  # |z1| (m, rad mixed as in the paper's Fig. 3)
+ZETA_TOLERANCE = 0.01  # m/s
+THETA_TOLERANCE = 0.05  # |theta|, units of xi (m of the leader's path)
+
+
+def _sigma(value: object) -> object:
+    if not (
+        isinstance(value, (list, tuple))
+        and len(value) == 3
+        and all(is_number(x) for x in value)
+        and value[0] > 0
+        and value[1] > 0
+        and value[2] == 0
+    ):
+        raise expected(
+            "a list of 3 numbers [s1, s2, 0] with s1, s2 > 0 (the current has no yaw component)"
+        )
+    return value
+
+
+SigmaDiagonal = Annotated[tuple[Number, Number, Number], BeforeValidator(_sigma)]
+GammaDiagonal = fixed_list(4, "a list of 4 positive numbers", lambda x: x > 0)
+
+
+class CpfGainsSpec(StrictModel):
+    """Diagonal gains (a scalar c means c * I). E, B, D hold e_i, b_i, d_i per vessel."""
+
+    K1: Diagonal3 = 0.0375
+    K2: Diagonal3 = 200.0
+    Sigma: SigmaDiagonal = (1.0e-3, 1.0e-3, 0.0)
+    Gamma: GammaDiagonal = (50.0, 100.0, 100.0, 100.0)
+    E: PerVessel = 0.1
+    B: PerVessel = 1.0
+    D: PerVessel = 0.01
+
+
+class NominalModelSpec(StrictModel):
+    """What the controller knows of the vessel: M = diag(m_u, m_v, I_r), phi_k = (X_u, N_r)."""
+
+    m_u: PositiveNumber = PAPER_VESSEL.m_u
+    m_v: PositiveNumber = PAPER_VESSEL.m_v
+    I_r: PositiveNumber = PAPER_VESSEL.I_r
+    X_u: Number = PAPER_VESSEL.X_u
+    N_r: Number = PAPER_VESSEL.N_r
+
+    def value(self) -> NominalModel:
+        return NominalModel(self.m_u, self.m_v, self.I_r, self.X_u, self.N_r)
+
+
+class EstimateDraw(StrictModel):
+    """Estimates left null on a vessel start this relative error off the plant's true values
+    (its current and its phi_u parameters), sign drawn from the seed."""
+
+    relative_error: NonNegativeNumber = 0.3
+
+
+def _diagonal3(value: float | tuple[float, ...]) -> tuple[float, float, float]:
+    return (value, value, value) if isinstance(value, float) else tuple(value)
+
+
+def _per_vessel(value: float | tuple[float, ...], index: int) -> float:
+    return value if isinstance(value, float) else value[index]
+
+
+def evaluation_truth(scenario: Scenario, plant_parameters: Mapping[str, float] | None) -> EvaluationTruth | None:
+    """The plant's true current and phi_u, when its parameters are known and name them all."""
+    if plant_parameters is None or not all(name in plant_parameters for name in PHI_U_PARAMETERS):
+        return None
+    phi_u = tuple(float(plant_parameters[name]) for name in PHI_U_PARAMETERS)
+    return EvaluationTruth((scenario.current.u_c, scenario.current.v_c), phi_u)
+
+
+class CpfSpec(ControllerSpec):
+    type: Literal["cpf"] = "cpf"
+    v_L: PositiveNumber = 0.4
+    gains: CpfGainsSpec = Field(default_factory=CpfGainsSpec)
+    model: NominalModelSpec = Field(default_factory=NominalModelSpec)
+    initial_estimates: EstimateDraw = Field(default_factory=EstimateDraw)
+
+    def check_fleet(self, scenario: Scenario) -> None:
+        count = len(scenario.vessels)
+        for name in ("E", "B", "D"):
+            value = getattr(self.gains, name)
+            if isinstance(value, tuple) and len(value) != count:
+                raise located(
+                    f"expected a positive number or a list of {count} (one per vessel), "
+                    f"got a list of {len(value)}",
+                    ("controller", "gains", name),
+                )
+        try:
+            require_connected(count, scenario.edge_indices())
+        except ControllerSettingsError as error:
+            legend = ", ".join(f"{i} = {v.id}" for i, v in enumerate(scenario.vessels))
+            raise located(f"{error} (vessel numbers: {legend})", ("graph",)) from None
+
+    def _initial_estimates(
+        self, scenario: Scenario, index: int, truth: EvaluationTruth | None
+    ) -> tuple[tuple[float, float], tuple[float, float, float, float]]:
+        """(nu_c_hat(0), phi_hat(0)) of vessel `index`: as stated, or drawn off the plant's truth."""
+        vessel = scenario.vessels[index]
+        if vessel.initial_estimates is not None:
+            return vessel.initial_estimates.nu_c_hat, vessel.initial_estimates.phi_hat
+        if truth is None:
+            raise ConfigError(
+                f"vessels[{index}] ({vessel.id}): initial_estimates: expected nu_c_hat and phi_hat, "
+                f"because its plant's parameters {', '.join(PHI_U_PARAMETERS)} are unknown here, so "
+                "estimates cannot be drawn off them"
+            )
+        nu_c_hat0, phi_hat0 = initial_estimates(
+            truth.current, truth.phi_u,
+            self.initial_estimates.relative_error, estimate_signs(scenario.seed, index),
+        )
+        return tuple(nu_c_hat0.tolist()), tuple(phi_hat0.tolist())
+
+    def vessel_settings(
+        self, scenario: Scenario, index: int, plant_parameters: Mapping[str, float] | None
+    ) -> CpfVesselSettings:
+        vessel = scenario.vessels[index]
+        truth = evaluation_truth(scenario, plant_parameters)
+        gamma_dot0 = vessel.initial_controller.gamma_dot
+        nu_c_hat0, phi_hat0 = self._initial_estimates(scenario, index, truth)
+        return CpfVesselSettings(
+            v_L=self.v_L,
+            R=vessel.R,
+            K1=_diagonal3(self.gains.K1),
+            K2=_diagonal3(self.gains.K2),
+            Sigma=tuple(self.gains.Sigma),
+            Gamma=tuple(self.gains.Gamma),
+            e=_per_vessel(self.gains.E, index),
+            b=_per_vessel(self.gains.B, index),
+            d=_per_vessel(self.gains.D, index),
+            model=self.model.value(),
+            gamma0=vessel.initial_controller.gamma,
+            gamma_dot0=vessel.R * self.v_L if gamma_dot0 is None else gamma_dot0,
+            nu_c_hat0=nu_c_hat0,
+            phi_hat0=phi_hat0,
+            truth=truth,
+        )
+
+
+def fleet(settings: Sequence[CpfVesselSettings], edges: Sequence[Edge]) -> CpfFleet:
+    return CpfFleet(len(settings), edges, [s.d for s in settings], [s.e for s in settings])
+
+
+def time_to_converge(t: np.ndarray, within: np.ndarray) -> float:
+    """First time from which `within` stays true to the end of the run (nan if never)."""
+    if within.size == 0 or not within[-1]:
+        return math.nan
+    outside = np.flatnonzero(~within)
+    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
+
+
+def metrics(log: RunLog, settings: Sequence[CpfVesselSettings] | None) -> dict[str, float]:
+    """Final and peak errors, convergence time, effort and estimates: what Theorem 1 promises.
+
+    Estimate errors need the plant's truth: the current as a distance (m/s), the damping
+    parameters as the relative error |phi_hat - phi_u| / |phi_u|.
+    """
+    t = log.t
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    result: dict[str, float] = {"ticks": float(t.size), "duration": float(t[-1] - t[0]) if t.size else 0.0}
+    truths = [None] * len(log.vessel_ids) if settings is None else [s.truth for s in settings]
+    within = np.ones(t.size, dtype=bool)
+    for vessel_id, truth in zip(log.vessel_ids, truths):
+        fields = log.vessels[vessel_id]
+        z1 = np.linalg.norm(fields["z1"], axis=1)
+        zeta = np.abs(fields["zeta"])
+        tau = fields["tau"]
+        within &= (z1 < Z1_TOLERANCE) & (zeta < ZETA_TOLERANCE)
+        result[f"{vessel_id}.z1_final"] = float(z1[-1])
+        result[f"{vessel_id}.z1_peak"] = float(z1.max())
+        result[f"{vessel_id}.zeta_final"] = float(fields["zeta"][-1])
+        result[f"{vessel_id}.effort"] = float(np.sum(tau**2) * dt)
+        nu_c_hat = fields["nu_c_hat"][-1]
+        result[f"{vessel_id}.u_c_hat"] = float(nu_c_hat[0])
+        result[f"{vessel_id}.v_c_hat"] = float(nu_c_hat[1])
+        if truth is not None:
+            result[f"{vessel_id}.current_error"] = float(np.hypot(*(nu_c_hat - np.asarray(truth.current))))
+            phi_u = np.asarray(truth.phi_u)
+            result[f"{vessel_id}.phi_error"] = float(np.linalg.norm(fields["phi_hat"][-1] - phi_u) / np.linalg.norm(phi_u))
+    theta = np.linalg.norm(log.fleet["theta"], axis=1) if "theta" in log.fleet else np.zeros(t.size)
+    within &= theta < THETA_TOLERANCE
+    ids = log.vessel_ids
+    result["z1_final_max"] = max(result[f"{v}.z1_final"] for v in ids)
+    result["z1_peak_max"] = max(result[f"{v}.z1_peak"] for v in ids)
+    result["theta_final"] = float(theta[-1])
+    result["theta_peak"] = float(theta.max())
+    result["zeta_final_max"] = max(abs(result[f"{v}.zeta_final"]) for v in ids)
+    result["effort_total"] = sum(result[f"{v}.effort"] for v in ids)
+    for name in ("current_error", "phi_error"):
+        if all(f"{v}.{name}" in result for v in ids):
+            result[f"{name}_max"] = max(result[f"{v}.{name}"] for v in ids)
+    result["time_to_converge"] = time_to_converge(t, within)
+    return result
+
+
+BATCH_METRICS = {
+    "z1_final_max": "max |z1| at the end (m)",
+    "z1_peak_max": "max |z1| peak (m)",
+    "theta_final": "|theta| at the end",
+    "time_to_converge": "time to converge (s)",
+    "current_error_max": "max current estimate error (m/s)",
+}
+
+
+def summary(log: RunLog, values: Mapping[str, float]) -> SummaryTable:
+    rows = tuple(
+        (
+            v, f"{values[f'{v}.z1_final']:.4f}", f"{values[f'{v}.z1_peak']:.2f}",
+            f"{values[f'{v}.zeta_final']:+.5f}", f"{values[f'{v}.u_c_hat']:+.4f}", f"{values[f'{v}.v_c_hat']:+.4f}",
+        )
+        for v in log.vessel_ids
+    )
+    converge = values["time_to_converge"]
+    converged = (
+        "never converged" if math.isnan(converge) else
+        f"converged (|z1| < {Z1_TOLERANCE} m, |zeta| < {ZETA_TOLERANCE} m/s, |theta| < {THETA_TOLERANCE}) from t = {converge:.1f} s"
+    )
+    return SummaryTable(
+        columns=("vessel", "|z1| final (m)", "|z1| peak (m)", "zeta final (m/s)", "u_c hat", "v_c hat"),
+        rows=rows,
+        notes=(f"|theta| final {values['theta_final']:.4f} (peak {values['theta_peak']:.2f});  {converged}",),
+    )
+
+
+def figures(log: RunLog, stem: Path) -> list[Path]:
+    """The paper's Fig. 2 (trajectories) and Fig. 3 (cooperation, speed and path errors)."""
+    from cosim.plots import plot_cpf_errors, plot_trajectories  # lazy: matplotlib is 0.3 s of start-up
+
+    return [
+        plot_trajectories(log, stem.parent / f"{stem.name}-trajectories.png"),
+        plot_cpf_errors(log, stem.parent / f"{stem.name}-errors.png"),
+    ]
+
+
+def path_speed(settings: CpfVesselSettings) -> float:
+    return settings.v_d

@@ -1,0 +1,94 @@
+"""One entry per controller type: what `controller.type` in a scenario selects.
+
+An entry says how to read the type's settings, how to build one vessel's law from them, what
+its agents record and send (so an orchestrator can decode records without hosting any agent),
+how to evaluate the fleet each tick, and how to summarise and draw a run. A new controller
+plugs in by writing its law under `agents/` and one entry here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+from pydantic import SerializeAsAny, WrapValidator
+
+from agents.control_law import ControlLaw
+from agents.cpf.controller import CPF_MESSAGE_SIZE, CPF_RECORD_FIELDS, build_cpf_controller
+from agents.graph import Edge
+from agents.los.law import LOS_RECORD_FIELDS, LosController, build_los
+from agents.paths import DesiredPath
+from cosim.config.fields import expected, located, suggestion
+from cosim.controllers import cpf, los
+from cosim.controllers.spec import ControllerSpec, FleetEvaluator, SummaryTable
+
+if TYPE_CHECKING:
+    from cosim.log.reader import RunLog
+
+
+@dataclass(frozen=True)
+class ControllerType:
+    spec: type[ControllerSpec]
+    #: vessel settings (what `spec.vessel_settings` gave) and path -> that vessel's law
+    build: Callable[[Any, DesiredPath], ControlLaw]
+    record_fields: Mapping[str, int]
+    message_size: int
+    #: every vessel's settings and the graph's edges (vessel indices) -> the fleet evaluator
+    fleet: Callable[[Sequence[Any], Sequence[Edge]], FleetEvaluator]
+    #: a run's log and its vessels' settings (None when read back from a log alone) -> metrics
+    metrics: Callable[[RunLog, Sequence[Any] | None], dict[str, float]]
+    #: fleet-wide metric -> axis label, for the plots that compare the cases of a batch
+    batch_metrics: Mapping[str, str]
+    summary: Callable[[RunLog, Mapping[str, float]], SummaryTable]
+    #: a run's log and a file stem -> the figures written
+    figures: Callable[[RunLog, Path], list[Path]]
+    #: a vessel's settings -> how far along its path it may travel per second (for drawing)
+    path_speed: Callable[[Any], float]
+
+    @property
+    def name(self) -> str:
+        return self.spec.model_fields["type"].default
+
+
+CPF = ControllerType(
+    spec=cpf.CpfSpec, build=build_cpf_controller, record_fields=CPF_RECORD_FIELDS,
+    message_size=CPF_MESSAGE_SIZE, fleet=cpf.fleet, metrics=cpf.metrics, batch_metrics=cpf.BATCH_METRICS,
+    summary=cpf.summary, figures=cpf.figures, path_speed=cpf.path_speed,
+)
+LOS = ControllerType(
+    spec=los.LosSpec, build=build_los, record_fields=LOS_RECORD_FIELDS,
+    message_size=LosController.message_size, fleet=los.fleet, metrics=los.metrics, batch_metrics=los.BATCH_METRICS,
+    summary=los.summary, figures=los.figures, path_speed=los.path_speed,
+)
+CONTROLLER_TYPES: dict[str, ControllerType] = {entry.name: entry for entry in (CPF, LOS)}
+DEFAULT_CONTROLLER = CPF.name
+
+
+def controller_type(name: str) -> ControllerType:
+    try:
+        return CONTROLLER_TYPES[name]
+    except KeyError:
+        raise KeyError(f"unknown controller type {name!r}; known: {', '.join(CONTROLLER_TYPES)}") from None
+
+
+def _choose_controller_model(value: Any, handler: Any) -> ControllerSpec:
+    if isinstance(value, ControllerSpec):
+        return value
+    if not isinstance(value, dict):
+        raise expected("a mapping of controller settings")
+    kind = value.get("type", DEFAULT_CONTROLLER)
+    entry = CONTROLLER_TYPES.get(kind) if isinstance(kind, str) else None
+    if entry is None:
+        choices = ", ".join(repr(name) for name in CONTROLLER_TYPES)
+        hint = suggestion(kind, CONTROLLER_TYPES) if isinstance(kind, str) else ""
+        raise located(f"expected one of {choices}, got {kind!r}{hint}", ("type",))
+    return entry.spec.model_validate(value)
+
+
+ControllerField = Annotated[SerializeAsAny[ControllerSpec], WrapValidator(_choose_controller_model)]
+
+
+def default_controller() -> ControllerSpec:
+    return CONTROLLER_TYPES[DEFAULT_CONTROLLER].spec()

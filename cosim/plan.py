@@ -1,0 +1,127 @@
+"""The run plan: a scenario resolved once into everything a run needs, as plain values.
+
+Vessels with their plants and paths, neighbours, controller settings, record layouts, directed
+edges and the fleet evaluator are computed here and nowhere else; the agents, the recorder and
+the log writer are all handed the same plan, in this process or (rebuilt from the same
+scenario) in an agent process on another machine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+from agents.paths import DesiredPath
+from agents.records import RecordLayout
+from agents.vessel_agent import record_fields
+from cosim.config.paths import build_path
+from cosim.config.resolved import ResolvedFmu, resolve_fmu
+from cosim.config.scenario import Scenario
+from cosim.controllers.registry import ControllerType, controller_type
+from cosim.controllers.spec import FleetEvaluator
+from cosim.fmu.build import load_spec
+from cosim.plant.description import describe
+
+
+@dataclass(frozen=True, eq=False)
+class VesselPlan:
+    index: int  # position in the scenario's `vessels`, the numbering of its edges
+    id: str
+    fmu: ResolvedFmu
+    initial: tuple[float, ...]  # canonical outputs at t = 0 (x, y, psi, u_r, v_r, r)
+    path: DesiredPath
+    neighbours: tuple[str, ...]  # whom it hears and tells each tick, in vessel order
+    controller: Any  # the controller type's settings of this vessel (plain values)
+    layout: RecordLayout
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    scenario: Scenario
+    controller: ControllerType
+    vessels: tuple[VesselPlan, ...]
+    edges: tuple[tuple[str, str], ...]  # directed (source, target), both ways of each graph edge
+    fleet: FleetEvaluator
+    logged_fields: Mapping[str, int]  # a vessel's record less what it received (logged per edge)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(v.id for v in self.vessels)
+
+    @property
+    def step(self) -> float:
+        return self.scenario.time.step
+
+    @property
+    def ticks(self) -> int:
+        """Ticks 0..steps: the last one is only recorded."""
+        return self.scenario.steps + 1
+
+    @cached_property
+    def by_id(self) -> dict[str, VesselPlan]:
+        return {v.id: v for v in self.vessels}
+
+    def time_of(self, tick: int) -> float:
+        return tick * self.scenario.time.step
+
+
+def _declared_parameters(fmu: ResolvedFmu) -> dict[str, float]:
+    """Start values of the FMU's numeric parameters. Reading an FMU file checks it as the plant
+    layer will (archive, description, interface, platform binary), so a broken FMU is reported
+    here, in one line, before any agent or log exists."""
+    model = fmu.builtin_model
+    if model is not None:
+        variables = [(v.name, v.causality, v.start) for v in load_spec(model).variables]
+    else:
+        description = describe(fmu.path, fmu.interface, fmu.fmi_version).model
+        variables = [(v.name, v.causality, v.start) for v in description.modelVariables]
+    declared = {}
+    for name, causality, start in variables:
+        if causality != "parameter" or start is None:
+            continue
+        try:
+            declared[name] = float(start)
+        except (TypeError, ValueError):
+            continue  # a string or boolean parameter: no number to score against
+    return declared
+
+
+def plant_parameters(fmu: ResolvedFmu) -> dict[str, float]:
+    """The values the plant's parameters will have once the scenario's are set: the truth a
+    controller's estimates are scored against, so it is always the plant's own."""
+    return _declared_parameters(fmu) | dict(fmu.parameters)
+
+
+def make_plan(scenario: Scenario) -> RunPlan:
+    kind = controller_type(scenario.controller.type)
+    ids = [v.id for v in scenario.vessels]
+    edges = scenario.edge_indices() if kind.message_size else []
+    vessels = []
+    settings = []
+    for index, vessel in enumerate(scenario.vessels):
+        fmu = resolve_fmu(vessel.fmu, scenario.current.u_c, scenario.current.v_c)
+        controller = scenario.controller.vessel_settings(scenario, index, plant_parameters(fmu))
+        neighbours = tuple(ids[j] for j in sorted({j for a, b in edges for j in (a, b) if index in (a, b) and j != index}))
+        settings.append(controller)
+        vessels.append(
+            VesselPlan(
+                index=index,
+                id=vessel.id,
+                fmu=fmu,
+                initial=vessel.initial.values(),
+                path=build_path(vessel.path),
+                neighbours=neighbours,
+                controller=controller,
+                layout=RecordLayout(record_fields(kind.record_fields, neighbours, kind.message_size)),
+            )
+        )
+    return RunPlan(
+        scenario=scenario,
+        controller=kind,
+        vessels=tuple(vessels),
+        edges=tuple((ids[i], ids[j]) for a, b in edges for i, j in ((a, b), (b, a))),
+        fleet=kind.fleet(settings, scenario.edge_indices()),
+        logged_fields=record_fields(kind.record_fields, (), kind.message_size),
+    )

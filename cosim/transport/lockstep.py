@@ -1,0 +1,72 @@
+"""The lockstep tick loop, written once for every transport.
+
+Per tick k each agent's calls come in one order, whatever carries the messages: message k, step k
+(once it holds every in-neighbour's message of tick k), advance k, message k + 1. The
+orchestrator's side is `drive`: release tick k, collect every record of k, release k + 1 before
+handing k's records to the log, so the agents step their plants while the log is written.
+Nothing depends on timing, so every transport gives the same bytes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+from cosim.transport import frames
+from cosim.transport.protocol import Offer, StepAgent, TickInbox
+
+
+class AgentCycle:
+    """One agent's side of the protocol: frames from in-neighbours filed by tick, calls in order."""
+
+    def __init__(self, agent: StepAgent) -> None:
+        self.agent = agent
+        self.inbox = TickInbox(agent.in_neighbours)
+
+    def first_message(self) -> bytes:
+        """The framed message of tick 0, for every out-neighbour."""
+        return frames.pack(0, self.agent.message(0))
+
+    def offer(self, source: str, frame: bytes) -> Offer:
+        tick, payload = frames.unpack(frame)
+        return self.inbox.offer(source, tick, payload)
+
+    def missing(self, tick: int) -> tuple[str, ...]:
+        return self.inbox.missing(tick)
+
+    def step(self, tick: int) -> bytes:
+        """The record of `tick`, from every in-neighbour's message of that tick."""
+        return self.agent.step(tick, self.inbox.take(tick))
+
+    def finish(self, tick: int) -> bytes:
+        """After tick `tick`'s record is out: advance over the tick, then the framed message of
+        tick + 1."""
+        self.agent.advance(tick)
+        return frames.pack(tick + 1, self.agent.message(tick + 1))
+
+
+class Transport(Protocol):
+    """The orchestrator's view of a run's agents, wherever they are."""
+
+    def start(self) -> None:
+        """Return once every agent is up with its plant loaded; raise RunFault naming who is not."""
+        ...
+
+    def release(self, tick: int) -> None:
+        """Let every agent compute tick `tick`."""
+        ...
+
+    def collect(self, tick: int) -> dict[str, bytes]:
+        """Every agent's record of tick `tick`, in vessel order."""
+        ...
+
+
+def drive(transport: Transport, ticks: int, on_records: Callable[[int, dict[str, bytes]], None]) -> None:
+    """Clock `ticks` ticks (0..ticks-1) and hand every tick's records on."""
+    if ticks:
+        transport.release(0)
+    for tick in range(ticks):
+        records = transport.collect(tick)
+        if tick + 1 < ticks:
+            transport.release(tick + 1)
+        on_records(tick, records)
