@@ -6,6 +6,9 @@ and path-following errors |z1_i| over time; the LOS errors show cross-track erro
 formation spread that no one holds. Figures are built on
 matplotlib's object API with the Agg canvas (no pyplot state, no screen), so batch workers
 can draw in parallel. Vessel i keeps matplotlib's colour "Ci", as in the Foxglove scene.
+
+Each figure has a `draw_*(log) -> Figure` that builds it (to inspect, or save elsewhere) and a
+`plot_*(log, out) -> out` that draws and saves it as a PNG.
 """
 
 from __future__ import annotations
@@ -28,10 +31,15 @@ def _color(index: int) -> str:
     return f"C{index % 10}"
 
 
+def _new_figure(height: float) -> Figure:
+    figure = Figure(figsize=(6.4, height), layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
 def _save(figure: Figure, out: Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(figure)
     figure.savefig(out, dpi=_DPI)
     return out
 
@@ -59,10 +67,10 @@ def _style(axes: Axes, ylabel: str) -> None:
     axes.grid(True, linewidth=0.5, alpha=0.6)
 
 
-def plot_trajectories(log: RunLog, out: Path) -> Path:
+def draw_trajectories(log: RunLog) -> Figure:
     """Paper Fig. 2: desired paths dashed, actual trajectories solid, start and end marked, equal axes."""
     _require_steps(log)
-    figure = Figure(figsize=(6.4, 6.0), layout="constrained")
+    figure = _new_figure(6.0)
     axes = figure.add_subplot()
     handles = []
     for index, vessel_id in enumerate(log.vessel_ids):
@@ -87,13 +95,13 @@ def plot_trajectories(log: RunLog, out: Path) -> Path:
     _style(axes, "y [m]")
     axes.set_title("Desired and actual trajectories")
     axes.legend(handles=handles, loc="best", fontsize="small", framealpha=0.9)
-    return _save(figure, out)
+    return figure
 
 
-def plot_cpf_errors(log: RunLog, out: Path) -> Path:
+def draw_cpf_errors(log: RunLog) -> Figure:
     """Paper Fig. 3: theta components, zeta_i and |z1_i| against time, in three stacked panels."""
     _require_steps(log)
-    figure = Figure(figsize=(6.4, 7.2), layout="constrained")
+    figure = _new_figure(7.2)
     theta_axes, zeta_axes, z1_axes = figure.subplots(3, 1, sharex=True)
     t = log.t
 
@@ -117,14 +125,14 @@ def plot_cpf_errors(log: RunLog, out: Path) -> Path:
     z1_axes.legend(loc="upper right", fontsize="small", ncols=min(len(log.vessel_ids), 4))
     z1_axes.set_xlabel("time t [s]")
     z1_axes.set_xlim(t[0], t[-1])
-    return _save(figure, out)
+    return figure
 
 
-def plot_los_errors(log: RunLog, out: Path) -> Path:
+def draw_los_errors(log: RunLog) -> Figure:
     """Cross-track errors e_i and surge speed errors per vessel, and the formation spread
     max xi - min xi, against time, in three stacked panels."""
     _require_steps(log)
-    figure = Figure(figsize=(6.4, 7.2), layout="constrained")
+    figure = _new_figure(7.2)
     cross_axes, speed_axes, spread_axes = figure.subplots(3, 1, sharex=True)
     t = log.t
     for index, vessel_id in enumerate(log.vessel_ids):
@@ -144,4 +152,19 @@ def plot_los_errors(log: RunLog, out: Path) -> Path:
     spread_axes.legend(loc="upper right", fontsize="small")
     spread_axes.set_xlabel("time t [s]")
     spread_axes.set_xlim(t[0], t[-1])
-    return _save(figure, out)
+    return figure
+
+
+def plot_trajectories(log: RunLog, out: Path) -> Path:
+    """`draw_trajectories` saved as a PNG at `out`."""
+    return _save(draw_trajectories(log), out)
+
+
+def plot_cpf_errors(log: RunLog, out: Path) -> Path:
+    """`draw_cpf_errors` saved as a PNG at `out`."""
+    return _save(draw_cpf_errors(log), out)
+
+
+def plot_los_errors(log: RunLog, out: Path) -> Path:
+    """`draw_los_errors` saved as a PNG at `out`."""
+    return _save(draw_los_errors(log), out)

@@ -186,6 +186,20 @@ def rk4_step(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float) -> 
     return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def held_controller(
+    k: Controller, x: np.ndarray, neighbour_xi: Sequence[float], current: np.ndarray, phi_u: np.ndarray
+) -> Callable[[np.ndarray], np.ndarray]:
+    """c -> c_dot with the plant sample x = (eta, nu_r) and the neighbours' xi_j frozen: what
+    an agent integrates over one tick, since it samples and exchanges once per tick."""
+    eta, nu_r = x[:3].copy(), x[3:].copy()
+    return lambda c: instant(k, eta, nu_r, c, neighbour_xi, current, phi_u).c_dot
+
+
+def held_force_plant(p: Plant, tau: np.ndarray, current: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """x -> x_dot of eq. 5 with tau held over the tick (zero-order hold)."""
+    return lambda x: plant_rate(p, x, tau, current)
+
+
 @dataclass(frozen=True)
 class Loop:
     """Tick-k values for k = 0..ticks, as the co-simulation logs them (vessel axis second)."""
@@ -243,9 +257,8 @@ def sampled_loop(
         if tick == ticks:
             break
         for i, (k, p) in enumerate(zip(controllers, plants)):
-            eta, nu_r, xi_n, phi_u = x[i, :3].copy(), x[i, 3:].copy(), [xi[j] for j in neighbours[i]], p.phi_u
-            c[i] = rk4_step(lambda ci: instant(k, eta, nu_r, ci, xi_n, current, phi_u).c_dot, c[i], h)
-            x[i] = rk4_step(lambda xs: plant_rate(p, xs, now[i].tau, current), x[i], h)
+            c[i] = rk4_step(held_controller(k, x[i], [xi[j] for j in neighbours[i]], current, p.phi_u), c[i], h)
+            x[i] = rk4_step(held_force_plant(p, now[i].tau, current), x[i], h)
 
     def field(name: str) -> np.ndarray:
         return np.array([[getattr(q, name) for q in now] for _, _, now in rows])

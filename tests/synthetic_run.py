@@ -104,13 +104,62 @@ def writer_arguments(path: Path) -> dict:
     }
 
 
+def _flat(owner: str, fields: dict[str, int], record: dict) -> list[float]:
+    """A record's values in `fields` order as plain floats, checking every field is there once."""
+    if set(record) != set(fields):
+        raise ValueError(f"{owner} record: fields {sorted(record)}, expected {sorted(fields)}")
+    flat: list[float] = []
+    for name, length in fields.items():
+        if length == 1:
+            flat.append(float(record[name]))
+            continue
+        values = np.asarray(record[name], dtype=np.float64)
+        if values.shape != (length,):
+            raise ValueError(f"{owner}: field {name!r} has shape {values.shape}, expected ({length},)")
+        flat += values.tolist()
+    return flat
+
+
+def packed_step(writer, vessels: dict, fleet: dict, edge_messages=()) -> tuple[list, list, list, int | None]:
+    """(vessels, fleet, edges, tick_sent) for `writer.write_packed_step` from records as dicts
+    and edge messages (source, destination, tick_sent, value) in any order: one per edge of
+    the writer, all sent at one tick, as the lockstep orchestrator delivers them."""
+    if set(vessels) != set(writer.vessel_ids):
+        raise ValueError(f"records for {sorted(vessels)}, expected {list(writer.vessel_ids)}")
+    vessel_values = [
+        value
+        for vessel_id in writer.vessel_ids
+        for value in _flat(f"vessel {vessel_id!r}", writer.vessel_fields, vessels[vessel_id])
+    ]
+    messages = {(source, destination): (sent, value) for source, destination, sent, value in edge_messages}
+    if len(messages) != len(edge_messages) or set(messages) != set(writer.edges):
+        raise ValueError(f"edge messages on {sorted(messages)}, expected one per edge of {sorted(writer.edges)}")
+    sent_at = {sent for sent, _ in messages.values()}
+    if len(sent_at) > 1:
+        raise ValueError(f"edge messages sent at ticks {sorted(sent_at)}, expected one tick")
+    edge_values = [
+        value
+        for edge in writer.edges
+        for value in _flat(f"edge {edge}", {"value": writer.edge_payload_length}, {"value": messages[edge][1]})
+    ]
+    tick_sent = int(sent_at.pop()) if sent_at else None
+    return vessel_values, _flat("fleet", writer.fleet_fields, fleet), edge_values, tick_sent
+
+
+def write_step(writer, tick: int, t: float, vessels: dict, fleet: dict, edge_messages=()) -> None:
+    """One step given as dicts (as `step` makes them), written through the writer's only
+    path, `write_packed_step`."""
+    vessel_values, fleet_values, edge_values, tick_sent = packed_step(writer, vessels, fleet, edge_messages)
+    writer.write_packed_step(tick, t, vessel_values, fleet_values, edge_values, tick_sent=tick_sent)
+
+
 def _write_slowly(path: Path, steps: int, delay: float) -> None:
     from cosim.log import RunLogWriter, finish_on_signals
 
     with RunLogWriter(**writer_arguments(path)) as log, finish_on_signals(log):
         print("ready", flush=True)
         for tick in range(steps):
-            log.write_step(tick, *step(tick))
+            write_step(log, tick, *step(tick))
             print(f"flushed {tick}", flush=True)
             time.sleep(delay)
 

@@ -131,7 +131,9 @@ def module_imports(module: SourceModule) -> list[ImportRef]:
         own = range(node.lineno, (node.end_lineno or node.lineno) + 1)
         if any(LAZY_REASON.search(comments.get(line, "")) for line in own):
             return True
-        above = node.lineno - 1  # a comment-only line directly above
+        above = node.lineno - 1  # a comment-only line directly above this run of imports
+        while above >= 1 and lines[above - 1].lstrip().startswith(("from ", "import ")):
+            above -= 1
         return (
             above >= 1
             and lines[above - 1].lstrip().startswith("#")

@@ -10,6 +10,8 @@ import pytest
 
 from cosim.cli import main as cosim_main
 from cosim.config.loading import load_scenario, scenario_from_mapping
+from cosim.config.resolved import resolve_fmu
+from cosim.plan import make_plan
 from agents.cpf.law import estimate_signs
 from cosim.errors import ConfigError
 from cosim.locations import CONFIGS
@@ -360,7 +362,7 @@ def test_overrides_set_numbers_lists_and_vessels_by_index_or_id() -> None:
     assert scenario.vessels[0].R == 2.0
     assert scenario.vessels[2].initial.x == 50.0
     assert scenario.steps == 300
-    resolved = scenario.resolved_vessels()
+    resolved = make_plan(scenario).vessels
     assert resolved[1].controller.K1 == (0.1, 0.2, 0.3)
     assert resolved[0].controller.K2 == (150.0, 150.0, 150.0)
 
@@ -410,14 +412,15 @@ def test_extends_chain_with_overrides_lists_replace_and_fmu_deep_merge() -> None
     assert (scenario.current.u_c, scenario.current.v_c) == (0.5, -1.0)  # mappings merge
     assert [v.id for v in scenario.vessels] == ["a", "b"]  # the list was replaced
     assert scenario.edge_indices() == [(0, 1)]
-    a, b = scenario.resolved_vessels()
-    assert (a.R, b.R) == (1.5, 3.0)
-    assert a.fmu.path == b.fmu.path == str(Path("ship.fmu").absolute())  # relative to base.yaml
-    assert (a.fmu.solver.method, a.fmu.solver.substeps) == ("rk4", 4)
-    assert (b.fmu.solver.method, b.fmu.solver.substeps) == ("cvode", 4)  # deep merge
-    assert dict(a.fmu.parameters) == {"m_u": 400.0, "m_v": 900.0, "u_c": 0.5, "v_c": -1.0}
-    assert dict(b.fmu.parameters) == {"m_u": 400.0, "m_v": 900.0, "I_r": 700.0, "u_c": 0.5, "v_c": -1.0}
-    assert a.controller.gamma_dot0 == pytest.approx(1.5 * 0.5)
+    assert (scenario.vessels[0].R, scenario.vessels[1].R) == (1.5, 3.0)
+    a, b = (resolve_fmu(v.fmu, scenario.current.u_c, scenario.current.v_c) for v in scenario.vessels)
+    assert a.path == b.path == str(Path("ship.fmu").absolute())  # relative to base.yaml
+    assert (a.solver.method, a.solver.substeps) == ("rk4", 4)
+    assert (b.solver.method, b.solver.substeps) == ("cvode", 4)  # deep merge
+    assert dict(a.parameters) == {"m_u": 400.0, "m_v": 900.0, "u_c": 0.5, "v_c": -1.0}
+    assert dict(b.parameters) == {"m_u": 400.0, "m_v": 900.0, "I_r": 700.0, "u_c": 0.5, "v_c": -1.0}
+    settings = scenario.controller.vessel_settings(scenario, 0, {"X_uu": 1.0, "Y_uv": 1.0, "Y_ur": 1.0, "N_rr": 1.0})
+    assert settings.gamma_dot0 == pytest.approx(1.5 * 0.5)
 
 
 def test_exponent_floats_without_a_dot_are_numbers() -> None:
@@ -463,16 +466,16 @@ def test_drawn_estimates_are_thirty_percent_off_with_seeded_signs() -> None:
     scenario = load_scenario(CONFIGS / "paper.yaml")
     truth = (1.0, -1.0, -23.1, -926.0, 227.6, -1764.2)
     patterns = []
-    for vessel in scenario.resolved_vessels():
+    for vessel in make_plan(scenario).vessels:
         s = vessel.controller
         signs = estimate_signs(2007, vessel.index, 6)
         expected = tuple(t * (1 + 0.3 * sign) for t, sign in zip(truth, signs))
         assert s.nu_c_hat0 + s.phi_hat0 == pytest.approx(expected, rel=1e-15)
         patterns.append(signs)
     assert len(set(patterns)) == 3  # independent per vessel (for this seed)
-    again = load_scenario(CONFIGS / "paper.yaml").resolved_vessels()
-    assert [v.controller for v in again] == [v.controller for v in scenario.resolved_vessels()]
-    other_seed = load_scenario(CONFIGS / "paper.yaml", ["seed=1"]).resolved_vessels()
+    again = make_plan(load_scenario(CONFIGS / "paper.yaml")).vessels
+    assert [v.controller for v in again] == [v.controller for v in make_plan(scenario).vessels]
+    other_seed = make_plan(load_scenario(CONFIGS / "paper.yaml", ["seed=1"])).vessels
     assert [v.controller.phi_hat0 for v in other_seed] != [v.controller.phi_hat0 for v in again]
 
 
@@ -483,12 +486,12 @@ def test_explicit_estimates_and_per_vessel_gains() -> None:
         + "controller: {gains: {E: [0.1, 0.2, 0.3], K1: [1, 2, 3]}}\n"
         + "fleet_defaults: {initial_estimates: {nu_c_hat: [0.5, 0.5], phi_hat: [1, 2, 3, 4]}}\n",
     )
-    resolved = load_scenario("x.yaml").resolved_vessels()
+    resolved = make_plan(load_scenario("x.yaml")).vessels
     assert [v.controller.e for v in resolved] == [0.1, 0.2, 0.3]
     assert resolved[2].controller.K1 == (1.0, 2.0, 3.0)
     assert resolved[1].controller.nu_c_hat0 == (0.5, 0.5)
     assert resolved[1].controller.phi_hat0 == (1.0, 2.0, 3.0, 4.0)
-    assert resolved[1].neighbours == (0, 2)
+    assert resolved[1].neighbours == ("v1", "v3")
 
 
 # ---- round trip and shipped scenarios --------------------------------------------------------
@@ -526,12 +529,13 @@ def test_paper_scenario_is_section_7() -> None:
     assert scenario.edge_indices() == [(0, 1), (1, 2)]
     assert (scenario.time.step, scenario.steps) == (0.1, 6000)
     assert (scenario.current.u_c, scenario.current.v_c) == (1.0, -1.0)
-    resolved = scenario.resolved_vessels()
+    resolved = make_plan(scenario).vessels
     for i, vessel in enumerate(resolved, start=1):
-        assert vessel.path.radius == 20.0 + 10.0 * i and vessel.path.direction == "ccw"
-        assert vessel.initial.values() == (50.0 + 10 * i, 10.0 * (i - 1), math.pi / 2, 0.0, 0.0, 0.0)
-        assert vessel.R == pytest.approx((2 + i) / 3, rel=1e-15)
-        assert vessel.controller.gamma_dot0 == pytest.approx(vessel.R * 0.4, rel=1e-15)
+        spec = scenario.vessels[i - 1]
+        assert spec.path.radius == 20.0 + 10.0 * i and spec.path.direction == "ccw"
+        assert vessel.initial == (50.0 + 10 * i, 10.0 * (i - 1), math.pi / 2, 0.0, 0.0, 0.0)
+        assert vessel.controller.R == pytest.approx((2 + i) / 3, rel=1e-15)
+        assert vessel.controller.gamma_dot0 == pytest.approx(vessel.controller.R * 0.4, rel=1e-15)
         c = vessel.controller
         assert (c.K1, c.K2) == ((0.0375,) * 3, (200.0,) * 3)
         assert (c.Sigma, c.Gamma) == ((1e-3, 1e-3, 0.0), (50.0, 100.0, 100.0, 100.0))
@@ -580,7 +584,7 @@ def test_current_in_polar_form_defines_u_c_and_v_c_over_any_base() -> None:
     scenario = load_scenario(paper, ["current.speed=2.0", "current.direction_deg=-60"])
     assert scenario.current.u_c == pytest.approx(1.0, abs=1e-15)
     assert scenario.current.v_c == pytest.approx(-math.sqrt(3.0), abs=1e-15)
-    assert scenario.resolved_vessels()[0].fmu.parameters["v_c"] == scenario.current.v_c
+    assert make_plan(scenario).vessels[0].fmu.parameters["v_c"] == scenario.current.v_c
     with pytest.raises(ConfigError) as caught:
         load_scenario(paper, ["current.speed=2.0"])
     assert str(caught.value).endswith(

@@ -1,4 +1,4 @@
-"""The CPF law against its Lyapunov derivation (NOTES.md).
+"""The CPF law against its Lyapunov derivation (docs/cpf-law.md).
 
 The strong checks: along the continuous closed loop (plant eq. 5 written out here, not taken
 from the library), the time derivative of V3 computed by finite differences equals eq. 19,
@@ -14,14 +14,20 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from agents.graph import topology_edges
 from agents.cpf.law import (
-    CpfGains, CpfLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, integrate_controller,
+    CpfGains,
+    CpfLaw,
+    composite_Vc,
+    cooperation_error,
+    estimate_signs,
+    initial_estimates,
     lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters
-from agents.paths import Circle, lawnmower
 from agents.errors import ControllerSettingsError
+from agents.graph import topology_edges
+from agents.paths import Circle, lawnmower
+from cpf_arrays import evaluate, integrate
 
 PAPER_GAINS = CpfGains(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
                        Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4)
@@ -131,7 +137,7 @@ def random_state(rng, law: CpfLaw, true_phi_u):
 def closed_loop(law, vessel, nu_c, x, neighbour_xi=(), tau_change=None, rate_sign=1.0):
     """[eta_dot, nu_r_dot, c_dot] of one vessel; optional printed-law modifications."""
     eta, nu_r, c = x[:3], x[3:6], x[6:]
-    evaluation = law.evaluate(eta, nu_r, c, neighbour_xi)
+    evaluation = evaluate(law, eta, nu_r, c, neighbour_xi)
     tau = evaluation.tau if tau_change is None else evaluation.tau + tau_change(eta, nu_r, c)
     eta_dot, nu_r_dot = plant_field(eta, nu_r, tau, nu_c, vessel)
     c_dot = evaluation.c_dot.copy()
@@ -159,7 +165,7 @@ def test_V3_derivative_is_eq_19(seed, path_index):
     terms = (-errors.z1 @ (g.K1 * errors.z1), -errors.z2 @ (g.K2 * errors.z2), errors.mu * errors.zeta)
     assert dV3 == pytest.approx(sum(terms), rel=1e-7, abs=1e-7 * sum(map(abs, terms)))
 
-    evaluation = law.evaluate(eta, nu_r, c, ())
+    evaluation = evaluate(law, eta, nu_r, c, ())
     np.testing.assert_allclose(evaluation.z1, errors.z1, atol=1e-12)
     np.testing.assert_allclose(evaluation.z2, errors.z2, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(evaluation.rho, errors.rho, rtol=1e-12, atol=1e-9)
@@ -224,7 +230,7 @@ def fleet_problem(seed: int, n: int, topology: str):
 
 def fleet_field(laws, vessels, adjacent, nu_c, x):
     states = x.reshape(len(laws), 14)
-    xi = [law.xi(s[6:]) for law, s in zip(laws, states)]
+    xi = [float(s[6]) / law.R for law, s in zip(laws, states)]
     return np.concatenate([
         closed_loop(law, vessel, nu_c, s, [xi[j] for j in adjacent[i]])
         for i, (law, vessel, s) in enumerate(zip(laws, vessels, states))
@@ -268,16 +274,16 @@ def test_cooperation_term_sums_neighbours_in_the_given_order():
                  model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(np.random.default_rng(6), law, PAPER_VESSEL.phi_u)
     neighbours = [10.3, 47.1, 0.2]
-    ev = law.evaluate(eta, nu_r, c, neighbours)
+    ev = evaluate(law, eta, nu_r, c, neighbours)
     g = law.gains
     xi = c[0] / law.R
     disagreement = (xi - neighbours[0]) + (xi - neighbours[1]) + (xi - neighbours[2])
-    assert ev.xi == law.xi(c) == xi
+    assert ev.xi == xi
     assert ev.c_dot[1] == -g.d * ev.mu - g.b * ev.zeta - (g.e / law.R) * disagreement
     assert ev.c_dot[0] == c[1]
     np.testing.assert_array_equal(ev.c_dot[2:4], g.Sigma[:2] * ev.rho[:2])
     np.testing.assert_array_equal(ev.c_dot[4:], g.Gamma * ev.pi)
-    again = law.evaluate(eta, nu_r, c, neighbours)
+    again = evaluate(law, eta, nu_r, c, neighbours)
     assert again.tau.tobytes() == ev.tau.tobytes() and again.c_dot.tobytes() == ev.c_dot.tobytes()
 
 
@@ -286,7 +292,7 @@ def test_heading_error_is_an_angle_difference():
                  model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(np.random.default_rng(8), law, PAPER_VESSEL.phi_u)
     turned = eta + np.array((0.0, 0.0, 6 * math.pi))
-    a, b = law.evaluate(eta, nu_r, c, ()), law.evaluate(turned, nu_r, c, ())
+    a, b = evaluate(law, eta, nu_r, c, ()), evaluate(law, turned, nu_r, c, ())
     np.testing.assert_allclose(a.z1, b.z1, atol=1e-12)
     np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-9)
     assert -math.pi < a.z1[2] <= math.pi
@@ -297,9 +303,9 @@ def test_a_vessel_on_its_path_with_true_estimates_stays_on_it():
     at the desired speed against the current (eq. 5 integrated independently)."""
     law = CpfLaw(Circle(30.0), R=1.0, gains=PAPER_GAINS, model=PAPER_VESSEL.nominal())
     nu_c = np.array((1.0, -1.0))
-    c0 = law.initial_state(nu_c, PAPER_VESSEL.phi_u, gamma=10.0)
+    c0 = np.array((10.0, law.v_d, *nu_c, *PAPER_VESSEL.phi_u))
     eta0 = law.path.evaluate(10.0)[0]
-    nu_r0 = law.evaluate(eta0, np.zeros(3), c0, ()).alpha  # z2 = 0: alpha does not depend on nu_r
+    nu_r0 = evaluate(law, eta0, np.zeros(3), c0, ()).alpha  # z2 = 0: alpha does not depend on nu_r
 
     def field(_t, x):
         return closed_loop(law, PAPER_VESSEL, nu_c, x)
@@ -312,31 +318,26 @@ def test_a_vessel_on_its_path_with_true_estimates_stays_on_it():
     np.testing.assert_allclose(c[2:], c0[2:], atol=1e-9)
 
 
-def test_integrate_controller_is_rk4_of_the_held_system():
+def test_integrate_is_rk4_of_the_held_system():
     rng = np.random.default_rng(9)
     law = CpfLaw(PATHS[2], R=1.2, gains=PAPER_GAINS, model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(rng, law, PAPER_VESSEL.phi_u)
     neighbour_xi = [3.0, 80.0]
     h = 0.05
-    held = solve_ivp(lambda _t, y: law.evaluate(eta, nu_r, y, neighbour_xi).c_dot, (0.0, h), c,
+    held = solve_ivp(lambda _t, y: evaluate(law, eta, nu_r, y, neighbour_xi).c_dot, (0.0, h), c,
                      method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
-    start = law.evaluate(eta, nu_r, c, neighbour_xi)
-    for substeps in (1, 4):
-        c_next, evaluation = integrate_controller(law, eta, nu_r, c, neighbour_xi, h, substeps)
-        assert evaluation.tau.tobytes() == start.tau.tobytes()
-        np.testing.assert_allclose(c_next, held, rtol=1e-8, atol=1e-8 * np.abs(c).max())
-    reused = integrate_controller(law, eta, nu_r, c, neighbour_xi, h, start=start)
-    assert reused[0].tobytes() == integrate_controller(law, eta, nu_r, c, neighbour_xi, h)[0].tobytes()
-    coarse = np.abs(integrate_controller(law, eta, nu_r, c, neighbour_xi, h, 1)[0] - held).max()
-    fine = np.abs(integrate_controller(law, eta, nu_r, c, neighbour_xi, h, 2)[0] - held).max()
+    one_step = integrate(law, eta, nu_r, c, neighbour_xi, h)
+    np.testing.assert_allclose(one_step, held, rtol=1e-8, atol=1e-8 * np.abs(c).max())
+    two_steps = integrate(law, eta, nu_r, integrate(law, eta, nu_r, c, neighbour_xi, h / 2), neighbour_xi, h / 2)
+    coarse, fine = np.abs(one_step - held).max(), np.abs(two_steps - held).max()
     assert fine < coarse / 10  # fourth order: halving the step divides the error by ~16
 
 
 def test_lyapunov_helpers_match_hand_computation():
     z1, z2 = np.array((1.0, -2.0, 0.5)), np.array((0.1, 0.2, -0.3))
     M = np.diag((2.0, 3.0, 4.0))
-    value = lyapunov_V3(z1, z2, M, np.array((0.2, -0.1)), np.array((1.0, 2.0, 3.0, 4.0)),
-                        np.array((0.1, 0.2, 0.0)), np.array((1.0, 2.0, 3.0, 4.0)))
+    value = lyapunov_V3(z1.tolist(), z2.tolist(), M.tolist(), (0.2, -0.1), (1.0, 2.0, 3.0, 4.0),
+                        (0.1, 0.2, 0.0), (1.0, 2.0, 3.0, 4.0))
     expected = 0.5 * (1 + 4 + 0.25) + 0.5 * (2 * 0.01 + 3 * 0.04 + 4 * 0.09) \
         + 0.5 * (0.04 / 0.1 + 0.01 / 0.2) + 0.5 * (1 + 2 + 3 + 4)
     assert value == pytest.approx(expected, rel=1e-14)
@@ -386,23 +387,19 @@ def test_integrate_equals_plain_rk4_of_all_eight_states_bit_for_bit(path_index):
     rng = np.random.default_rng(20 + path_index)
     law = CpfLaw(PATHS[path_index], R=1.1, gains=random_gains(rng), model=PAPER_VESSEL.nominal())
     eta, nu_r, c = random_state(rng, law, PAPER_VESSEL.phi_u)
-    neighbour_xi = [law.xi(c) + 0.7, law.xi(c) - 2.0]
+    xi = float(c[0]) / law.R
+    neighbour_xi = [xi + 0.7, xi - 2.0]
     h = 0.1
 
     def f(y):
-        return law.evaluate(eta, nu_r, y, neighbour_xi).c_dot
+        return evaluate(law, eta, nu_r, y, neighbour_xi).c_dot
 
-    for substeps in (1, 3):
-        dt, y = h / substeps, c.copy()
-        for _ in range(substeps):
-            k1 = f(y)
-            k2 = f(y + 0.5 * dt * k1)
-            k3 = f(y + 0.5 * dt * k2)
-            k4 = f(y + dt * k3)
-            y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        held = law.hold(eta, nu_r)
-        fast = law.integrate(held, c.tolist(), law.terms_held(held, c.tolist(), neighbour_xi).c_dot,
-                             neighbour_xi, h, substeps)
-        assert all(type(value) is float for value in fast)
-        assert np.array(fast).tobytes() == y.tobytes()
-        assert integrate_controller(law, eta, nu_r, c, neighbour_xi, h, substeps)[0].tobytes() == y.tobytes()
+    k1 = f(c)
+    k2 = f(c + 0.5 * h * k1)
+    k3 = f(c + 0.5 * h * k2)
+    k4 = f(c + h * k3)
+    y = c + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    held = law.hold(*eta.tolist(), *nu_r.tolist())
+    fast = law.integrate(held, c.tolist(), law.terms_held(held, c.tolist(), neighbour_xi).c_dot, neighbour_xi, h)
+    assert all(type(value) is float for value in fast)
+    assert np.array(fast).tobytes() == y.tobytes()

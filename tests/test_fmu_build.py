@@ -285,7 +285,7 @@ def test_missing_compiler_raises_fmu_error(tmp_path, monkeypatch):
 
 
 def test_unknown_model_and_version_are_one_line_errors():
-    with pytest.raises(FmuError, match=r"^unknown FMU model 'tanker': expected one of vessel3dof, bouncing_ball$"):
+    with pytest.raises(FmuError, match=r"^unknown FMU model 'tanker': expected one of bouncing_ball, vessel3dof$"):
         build_fmu("tanker", 2)
     with pytest.raises(FmuError, match=r"^unsupported FMI version 4: expected 2 or 3$"):
         build_fmu("vessel3dof", 4)

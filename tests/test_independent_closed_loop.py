@@ -76,7 +76,7 @@ def test_cosimulation_equals_the_independent_matrix_form_loop(tmp_path) -> None:
     assert log.vessel_ids == ids
 
     h = scenario.time.step
-    ticks = int(round(scenario.time.duration / h))
+    ticks = round(scenario.time.duration / h)
     initial = [vessel.initial for vessel in scenario.vessels]
     first = [log.vessels[v] for v in ids]
     loop = sampled_loop(

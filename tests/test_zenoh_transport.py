@@ -1,7 +1,9 @@
 """The lockstep protocol over Zenoh with real agent processes on loopback.
 
-Each run's orchestrator runs in this process; agents are `zenoh_toy_agent.py` processes. Every
-wait is bounded and every process is ended by the `processes` fixture.
+Each run's orchestrator runs in this process (a `ZenohOrchestrator` clocked by `drive`, as
+`cosim.run` does it); agents are `zenoh_toy_agent.py` processes. Every wait is bounded, every
+process is ended by the `processes` fixture, every session has multicast scouting off and
+uses loopback endpoints only.
 """
 
 from __future__ import annotations
@@ -17,21 +19,38 @@ import pytest
 import zenoh
 from zenoh_toy_agent import (
     Consensus,
+    OutOfOrder,
     Processes,
     decode_record,
+    lockstep_calls,
+    orchestrate_zenoh,
     read_line,
+    read_trace,
+    run_in_process,
     step_in_process,
     toy_argv,
     wait_exit,
 )
 
-from cosim.local_agents import free_loopback_ports
 from cosim.errors import RunFault
+from cosim.local_agents import free_loopback_ports
 from cosim.transport import frames
+from cosim.transport.inprocess import InProcessTransport
 from cosim.transport.keys import RunKeys
-from cosim.transport.protocol import AgentStatus, Offer, Phase, StepAgent, TickInbox, blame_silent
+from cosim.transport.lockstep import drive
+from cosim.transport.protocol import (
+    AgentStatus,
+    Event,
+    EventKind,
+    Mailbox,
+    Offer,
+    Phase,
+    StepAgent,
+    TickInbox,
+    blame_silent,
+)
 from cosim.transport.zenoh_agent import run_agent
-from cosim.transport.zenoh_orchestrator import run_orchestrator
+from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
 from cosim.transport.zenoh_session import ZenohSettings, build_config, open_session
 
 FOUR = Consensus(
@@ -79,13 +98,13 @@ def orchestrate(consensus: Consensus, run_id: str, settings: ZenohSettings, tick
         assert list(records) == list(consensus.vessels)
         history.append(list(records.values()))
 
-    run_orchestrator(consensus.vessels, RunKeys("cosim", run_id), settings, ticks=ticks, on_records=on_records,
-                     **kwargs)
+    orchestrate_zenoh(consensus.vessels, RunKeys("cosim", run_id), settings, ticks, on_records, **kwargs)
     return history
 
 
 def laplacian_trajectory(consensus: Consensus, ticks: int) -> np.ndarray:
-    """x_{k+1} = (I - gain L) x_k with L the in-degree Laplacian: the same law, written as numpy does it."""
+    """x_k for k = 0..ticks-1, x_{k+1} = (I - gain L) x_k with L the in-degree Laplacian: the
+    same law, written as numpy does it."""
     index = {v: i for i, v in enumerate(consensus.vessels)}
     adjacency = np.zeros((len(index), len(index)))
     for source, target in consensus.edges:
@@ -94,14 +113,19 @@ def laplacian_trajectory(consensus: Consensus, ticks: int) -> np.ndarray:
     x = np.array([consensus.x0[v] for v in consensus.vessels])
     rows = []
     for _ in range(ticks):
-        x = x - consensus.gain * laplacian @ x
         rows.append(x)
+        x = x - consensus.gain * laplacian @ x
     return np.array(rows)
 
 
 def assert_matches_references(consensus: Consensus, history: list[list[bytes]], ticks: int) -> None:
-    assert history == step_in_process(consensus, ticks)  # bit-identical records
-    states = np.array([[decode_record(r) for r in row] for row in history])
+    assert len(history) == ticks
+    assert history == step_in_process(consensus, ticks)  # bit-identical to a plain loop ...
+    assert history == run_in_process(consensus, ticks)[0]  # ... and to the in-process transport
+    decoded = np.array([[decode_record(r) for r in row] for row in history])  # (tick, vessel, [x, u])
+    states, inputs = decoded[..., 0], decoded[..., 1]
+    # Each tick starts from the state the last one's advance integrated, bit for bit.
+    assert np.array_equal(states[1:], states[:-1] + inputs[:-1])
     np.testing.assert_allclose(states, laplacian_trajectory(consensus, ticks), rtol=0, atol=1e-12)
 
 
@@ -214,8 +238,8 @@ def test_orchestrator_without_agents_names_them_at_start_up():
 PAIR = Consensus(x0={"v1": 2.0, "v2": -1.0}, edges=(("v1", "v2"), ("v2", "v1")))
 
 
-def run_pair_in_threads(ticks: int, on_records, *, agents_listen: bool = True,
-                        start_timeout: float = 10) -> tuple[dict[str, object], BaseException | None]:
+def run_pair_in_threads(ticks: int, on_records, *, agents_listen: bool = True, start_timeout: float = 10,
+                        mailbox: Mailbox | None = None) -> tuple[dict[str, object], BaseException | None]:
     """Both agents on threads of this process (each with its own session), the orchestrator here."""
     port, *own_ports = free_loopback_ports(3)
     keys = RunKeys("cosim", "threads")
@@ -235,8 +259,8 @@ def run_pair_in_threads(ticks: int, on_records, *, agents_listen: bool = True,
         thread.start()
     error = None
     try:
-        run_orchestrator(PAIR.vessels, keys, ZenohSettings(listen=[endpoint(port)]), ticks=ticks,
-                         on_records=on_records, start_timeout=start_timeout)
+        orchestrate_zenoh(PAIR.vessels, keys, ZenohSettings(listen=[endpoint(port)]), ticks, on_records,
+                          start_timeout=start_timeout, mailbox=mailbox)
     except BaseException as raised:  # handed to the test to check
         error = raised
     for thread in threads:
@@ -337,8 +361,8 @@ def test_killed_agent_is_named_at_once_and_the_others_exit(processes):
             killed_at.append(time.monotonic())
 
     with pytest.raises(RunFault, match=r"^agent v2 died at tick (5|6) \(liveliness lost\)$"):
-        run_orchestrator(LINE.vessels, RunKeys("cosim", "kill"), ZenohSettings(listen=[endpoint(port)]),
-                         ticks=5000, on_records=on_tick)
+        orchestrate_zenoh(LINE.vessels, RunKeys("cosim", "kill"), ZenohSettings(listen=[endpoint(port)]), 5000,
+                          on_tick)
     assert time.monotonic() - killed_at[0] < 3.0
     assert wait_exit(agents["v2"], timeout=5)[0] == -signal.SIGKILL
     assert_exited_with_fault(agents, ["v1", "v3"], "run stopped by the orchestrator at tick")
@@ -356,8 +380,8 @@ def test_stopped_agent_is_named_as_silent_after_the_deadline(processes):
 
     try:
         with pytest.raises(RunFault, match=r"^agent v2 sent no record for tick (6|7) within 2.0 s$"):
-            run_orchestrator(LINE.vessels, RunKeys("cosim", "pause"), ZenohSettings(listen=[endpoint(port)]),
-                             ticks=5000, on_records=on_tick, deadline=2.0)
+            orchestrate_zenoh(LINE.vessels, RunKeys("cosim", "pause"), ZenohSettings(listen=[endpoint(port)]),
+                              5000, on_tick, deadline=2.0)
         assert 2.0 <= time.monotonic() - paused_at[0] < 6.0
         assert_exited_with_fault(agents, ["v1", "v3"], "sent no record for tick")
     finally:
@@ -394,7 +418,7 @@ def test_stale_frames_on_the_wire_are_never_used(processes):
             history.append(list(records.values()))
             junk.put(frames.pack(tick, b"\xff" * 8))  # v2 has stepped this tick: stale on arrival
 
-        run_orchestrator(LINE.vessels, keys, settings, ticks=40, on_records=on_records)
+        orchestrate_zenoh(LINE.vessels, keys, settings, 40, on_records)
     assert_matches_references(LINE, history, 40)
     for process in agents.values():
         assert wait_exit(process, timeout=10)[0] == 0

@@ -45,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def batch_command(args: argparse.Namespace) -> int:
-    from cosim.batch.runner import (  # pandas and Dask: only when a batch runs
+    from cosim.batch.runner import (  # lazy: pandas and Dask, only when a batch runs
         run_batch,
         select_cases,
     )

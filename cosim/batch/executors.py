@@ -56,7 +56,7 @@ def run_on_pool(tasks: Sequence[CaseTask], workers: int) -> Iterator[CaseOutcome
 def run_on_dask(tasks: Sequence[CaseTask], address: str) -> Iterator[CaseOutcome]:
     """The same case function on the Dask cluster whose scheduler is at `address`; a case
     whose worker was lost (Dask's KilledWorker) or that Dask failed is recorded as failed."""
-    from distributed import Client, as_completed
+    from distributed import Client, as_completed  # lazy: Dask's client only for a cluster
 
     try:
         client = Client(address, timeout=DASK_CONNECT_TIMEOUT)

@@ -108,7 +108,7 @@ def run_batch(
         failed=[case_id for case_id in ran if outcomes[case_id].status != OK],
     )
     if plots:
-        from cosim.batch.plots import plot_batch
+        from cosim.batch.plots import plot_batch  # lazy: matplotlib only when plots are asked for
 
         result.plots = plot_batch(table, batch, output / "plots")
     return result

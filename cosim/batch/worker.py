@@ -13,7 +13,9 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cosim.config.loading import load_scenario
 from cosim.errors import CosimError
+from cosim.run import run_scenario
 
 OK = "ok"
 FAILED = "failed"
@@ -44,9 +46,6 @@ def failed(case_id: str, error: str, wall_time: float = math.nan) -> CaseOutcome
 
 def run_case(task: CaseTask) -> CaseOutcome:
     """Load and run one case; any exception becomes a failed outcome, never a raise."""
-    from cosim.config.loading import load_scenario
-    from cosim.run import run_scenario
-
     started = time.perf_counter()
     vessels = None
     try:

@@ -8,10 +8,12 @@ whose segments do not join).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import SerializeAsAny, WrapValidator, field_validator
 
+from agents import paths
+from agents.paths import DesiredPath
 from cosim.config.fields import (
     Number,
     Point,
@@ -23,8 +25,6 @@ from cosim.config.fields import (
     suggestion,
 )
 
-if TYPE_CHECKING:
-    from agents.paths import DesiredPath
 
 
 class PathSpecBase(StrictModel):
@@ -143,9 +143,7 @@ SequencePath.model_rebuild()
 
 
 def build_path(spec: PathSpecBase) -> DesiredPath:
-    """The `agents.paths` object a spec describes (raises that library's ConfigError)."""
-    from agents import paths
-
+    """The `agents.paths` object a spec describes (raises that library's ControllerSettingsError)."""
     if isinstance(spec, CirclePath):
         return paths.Circle(spec.radius, spec.center, spec.direction == "cw", spec.start_angle)
     if isinstance(spec, ArcPath):

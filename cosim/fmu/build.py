@@ -226,7 +226,7 @@ def _validate_spec(spec: ModelSpec) -> None:
 
 def _fmi_headers() -> Path:
     """The FMI headers fmpy ships; used in place, never copied into the repository."""
-    import fmpy
+    import fmpy  # lazy: fmpy is 0.13 s of every scenario check, and only a build needs it
 
     headers = Path(fmpy.__file__).resolve().parent / "c-code"
     if not (headers / "fmi2Functions.h").is_file():

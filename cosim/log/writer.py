@@ -42,10 +42,6 @@ _UNBOUNDED_CHUNK = 2**62
 # per chunk (zstd shrinks them a little more but costs ~20 % more write time per step).
 _COMPRESSION = CompressionType.LZ4
 
-Value = float | np.ndarray
-Record = Mapping[str, Value]
-
-
 def _to_json(message: Mapping[str, Any]) -> bytes:
     """Compact JSON (orjson: every step's messages pass here, ten times faster than json).
 
@@ -54,17 +50,6 @@ def _to_json(message: Mapping[str, Any]) -> bytes:
     null, and the reader turns null back into NaN.
     """
     return orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY)
-
-
-def _field_value(owner: str, name: str, length: int, value: Value) -> float | list[float]:
-    if length == 1:
-        return float(value)
-    if type(value) is list and len(value) == length:
-        return value  # already plain floats (a decoded record)
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (length,):
-        raise ValueError(f"{owner}: field {name!r} has shape {array.shape}, expected ({length},)")
-    return array.tolist()
 
 
 Place = tuple[str, int, int]  # (field, start, stop) in a flat record; stop 0 marks a scalar
@@ -97,12 +82,6 @@ class _VesselChannels:
     frame: str
     color: dict[str, float]
     record_channel: int
-
-
-@dataclass(frozen=True)
-class _EdgeChannel:
-    rank: int
-    channel: int
 
 
 def _check_fields(owner: str, fields: Mapping[str, int]) -> dict[str, int]:
@@ -291,11 +270,7 @@ class RunLogWriter:
         self._fleet_channel = register(topics.FLEET_TOPIC, JSON, self._schema(schemas.fleet_record(self._fleet_fields)))
         self._events_channel = register(topics.EVENTS_TOPIC, JSON, self._schema(schemas.LOG))
         edge_schema = self._schema(schemas.edge_message(self._payload_length))
-        self._edges = {
-            edge: _EdgeChannel(rank=rank, channel=register(topics.edge_topic(*edge), JSON, edge_schema))
-            for rank, edge in enumerate(self._edge_list)
-        }
-        self._edge_channels = [self._edges[edge].channel for edge in self._edge_list]
+        self._edge_channels = [register(topics.edge_topic(*edge), JSON, edge_schema) for edge in self._edge_list]
 
         start = foxglove.stamp(0)
         entities = [
@@ -309,29 +284,6 @@ class RunLogWriter:
 
     # -- steps ------------------------------------------------------------------------------
 
-    def _record(self, owner: str, fields: dict[str, int], values: Record, tick: int, t: float) -> dict[str, Any]:
-        if len(values) != len(fields) or any(name not in fields for name in values):
-            extra = sorted(set(values) - set(fields))
-            missing = sorted(set(fields) - set(values))
-            raise ValueError(f"{owner} record: undeclared fields {extra}, missing fields {missing}")
-        message: dict[str, Any] = {"tick": tick, "t": t}
-        for name, length in fields.items():
-            message[name] = _field_value(owner, name, length, values[name])
-        return message
-
-    def write_step(
-        self,
-        tick: int,
-        t: float,
-        vessels: Mapping[str, Record],
-        fleet: Record,
-        edge_messages: Sequence[tuple[str, str, int, Value]] = (),
-    ) -> None:
-        """Log one lockstep step, in a fixed order: per vessel its record, every vessel's
-        transform in one message, the fleet record, then the edge messages in edge order."""
-        with self._one_step():
-            self._write_step(int(tick), float(t), vessels, fleet, edge_messages)
-
     def write_packed_step(
         self,
         tick: int,
@@ -341,11 +293,12 @@ class RunLogWriter:
         edges: Sequence[float],
         tick_sent: int | None = None,
     ) -> None:
-        """`write_step` for a step given as flat sequences of floats, the orchestrator's path
-        (several times cheaper, the same bytes): `vessels` holds every vessel's record in
-        `vessel_ids` order, each its `vessel_fields` in order; `fleet` the `fleet_fields` in
-        order; `edges` one payload per edge in `edges` order, all sent at `tick_sent` (default
-        `tick`)."""
+        """Log one lockstep step, given as flat sequences of floats (what the orchestrator
+        unpacks from the agents' records; no per-field dicts on the per-tick path): `vessels`
+        holds every vessel's record in `vessel_ids` order, each its `vessel_fields` in order;
+        `fleet` the `fleet_fields` in order; `edges` one payload per edge in `edges` order, all
+        sent at `tick_sent` (default `tick`). Written in a fixed order: per vessel its record,
+        every vessel's transform in one message, the fleet record, then the edge messages."""
         with self._one_step():
             self._write_packed_step(int(tick), float(t), vessels, fleet, edges, int(tick if tick_sent is None else tick_sent))
 
@@ -380,42 +333,6 @@ class RunLogWriter:
             raise ValueError(f"{caller}: tick {tick} does not follow tick {self._last_tick}")
         if not t >= 0.0:
             raise ValueError(f"{caller}: simulation time {t} is not >= 0")
-
-    def _write_step(
-        self,
-        tick: int,
-        t: float,
-        vessels: Mapping[str, Record],
-        fleet: Record,
-        edge_messages: Sequence[tuple[str, str, int, Value]],
-    ) -> None:
-        self._check_step("write_step", tick, t)
-        if len(vessels) != len(self._vessels):
-            raise ValueError(f"write_step: records for {sorted(vessels)}, expected {self._vessel_ids}")
-        records = []
-        for vessel in self._vessels:
-            values = vessels.get(vessel.vessel_id)
-            if values is None:
-                raise ValueError(f"write_step: no record for vessel {vessel.vessel_id!r}")
-            records.append(self._record(f"vessel {vessel.vessel_id!r}", self._vessel_fields, values, tick, t))
-        fleet_message = self._record("fleet", self._fleet_fields, fleet, tick, t)
-        ranked = []
-        for source, destination, tick_sent, value in edge_messages:
-            edge = self._edges.get((source, destination))
-            if edge is None:
-                raise ValueError(f"edge message {source!r} -> {destination!r}: not an edge of the graph")
-            owner = f"edge {source!r} -> {destination!r}"
-            message = {
-                "tick": tick,
-                "t": t,
-                "tick_sent": int(tick_sent),
-                "value": _field_value(owner, "value", self._payload_length, value),
-            }
-            ranked.append((edge.rank, message["tick_sent"], edge.channel, message))
-        ranked.sort(key=lambda item: item[:2])
-        log_time = round(t * 1e9)
-        edge_payloads = [(channel, message) for _, _, channel, message in ranked]
-        self._add_step(tick, log_time, self._encode_step(log_time, records, fleet_message, edge_payloads))
 
     def _encode_step(
         self,
