@@ -1,6 +1,6 @@
 """Desired paths eta_d(gamma) = (x_d, y_d, psi_d), parameterised by arc length gamma.
 
-The path-following law (NOTES.md, section 5) needs eta_d, eta_d' = d eta_d / d gamma and
+The path-following law (docs/cpf-law.md, section 5 of the paper) needs eta_d, eta_d' = d eta_d / d gamma and
 eta_d'' = d2 eta_d / d gamma2 at the current gamma. The heading psi_d is the tangent angle and
 is kept continuous (unwrapped) in gamma, so eta_d' and eta_d'' are true derivatives even after
 many laps or turns.

@@ -4,7 +4,7 @@ many times, in the same order, and no arithmetic. Both are timed in the same run
 in rounds so that load from other processes hits both alike; the medians and their ratio are
 printed. Goal: ratio <= 2.
 
-    /work/venv/bin/python benchmarks/plant_step.py [--fmi 2|3] [--rounds 31] [--steps 2000]
+    python benchmarks/plant_step.py [--fmi 2|3] [--rounds 31] [--steps 2000]
 """
 
 from __future__ import annotations

@@ -7,18 +7,25 @@ is bounded. Zenoh traffic stays on loopback or inside network namespaces the tes
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from conftest import PAPER_SCENARIO
+from cosim.config.loading import load_scenario
+from cosim.errors import FmuError, RunFault
+from cosim.fmu.build import ensure_fmu
 from cosim.local_agents import free_loopback_ports, tcp_endpoint
 from cosim.log.reader import RunLog, load_run
+from cosim.run import run_scenario
 from netns import netns_lab, require_netns
 
 VESSELS = ("v1", "v2", "v3")
@@ -174,7 +181,11 @@ def test_killed_agent_is_named_and_the_run_ends_cleanly(paper_run: RunLog, tmp_p
         end([run])
     assert run.returncode == 2
     last_line = errors.strip().splitlines()[-1]
-    assert last_line.startswith("cosim: error: agent v2 died at tick "), errors
+    # Two watchers race to tell: Zenoh's liveliness, and the run's wait on its agent process.
+    assert re.fullmatch(
+        r"cosim: error: agent v2 (died at tick \d+ \(liveliness lost\)|exited with -9: no output \(at tick \d+\))",
+        last_line,
+    ), errors
     assert "Traceback" not in errors
     assert not any(is_running(pid) for pid in agents.values())
     kept = load_run(log)
@@ -271,3 +282,88 @@ def test_router_orchestrator_with_client_agents_equals_in_process(paper_run: Run
     routed = load_run(log)
     assert len(routed.t) == 201
     assert_same_steps(routed, paper_run, steps=201)
+
+
+# ---- a bad FMU under `--transport zenoh` ----
+
+
+def agent_processes_of(pid: int) -> list[int]:
+    """The `cosim agent` processes among the children of `pid`."""
+    found = []
+    for child in children(pid):
+        try:
+            argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"agent" in argv and b"--vessel" in argv and is_running(child):
+            found.append(child)
+    return found
+
+
+@pytest.fixture
+def scratch_tmpdir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Temporary files of this process and of the agents it spawns land in the test's folder."""
+    folder = tmp_path / "tmp"
+    folder.mkdir()
+    monkeypatch.setenv("TMPDIR", str(folder))
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    return folder
+
+
+def zenoh_scenario(*overrides: str):
+    return load_scenario(PAPER_SCENARIO, [*overrides, "transport.kind=zenoh", "time.duration=1"])
+
+
+def test_a_file_that_is_not_an_fmu_fails_a_zenoh_run_before_any_agent_or_log(
+    tmp_path: Path, scratch_tmpdir: Path
+) -> None:
+    fake = tmp_path / "fake.fmu"
+    fake.write_text("not a zip")
+    log = tmp_path / "never.mcap"
+    with pytest.raises(FmuError) as error:
+        run_scenario(zenoh_scenario(f"vessels.1.fmu.path={fake}"), log_path=log, figures=False)
+    assert str(error.value) == f"{fake}: not an FMU (not a zip archive)"
+    assert not log.exists() and not list(tmp_path.rglob("*.mcap"))
+    assert agent_processes_of(os.getpid()) == []
+    assert list(scratch_tmpdir.iterdir()) == []  # not even the agents' folder was made
+
+
+@pytest.fixture
+def garbage_binary_fmu(tmp_path: Path) -> Path:
+    """The project's FMI 2 vessel FMU, its description intact, its platform binary a few bytes."""
+    unpacked = tmp_path / "unpacked"
+    with zipfile.ZipFile(ensure_fmu("vessel3dof", 2)) as archive:
+        archive.extractall(unpacked)
+    libraries = list((unpacked / "binaries" / "linux64").glob("*.so"))
+    assert libraries
+    for library in libraries:
+        library.write_bytes(b"\x7fELF garbage")
+    broken = tmp_path / "garbage-binary.fmu"
+    with zipfile.ZipFile(broken, "w", zipfile.ZIP_DEFLATED) as archive:
+        for file in sorted(unpacked.rglob("*")):
+            if file.is_file():
+                archive.write(file, file.relative_to(unpacked).as_posix())
+    return broken
+
+
+def test_an_fmu_whose_binary_does_not_load_fails_a_zenoh_run_at_once_naming_agent_and_file(
+    tmp_path: Path, scratch_tmpdir: Path, garbage_binary_fmu: Path
+) -> None:
+    """The archive passes every check the plan makes; only the agent loading it can tell. Its
+    process exits, and the run fails in the time that takes, not after the 60 s start-up timeout."""
+    scenario = zenoh_scenario(f"vessels.2.fmu.path={garbage_binary_fmu}")
+    assert scenario.transport.start_timeout == 60.0
+    log = tmp_path / "never.mcap"
+    began = time.monotonic()
+    with pytest.raises(RunFault) as fault:
+        run_scenario(scenario, log_path=log, figures=False)
+    elapsed = time.monotonic() - began
+    message = str(fault.value)
+    assert message.startswith("agent v3 exited with 2: "), message
+    assert f"{garbage_binary_fmu}: cannot load its binary: " in message, message
+    assert "\n" not in message and "Traceback" not in message
+    assert elapsed < 15.0, f"the bad FMU took {elapsed:.1f} s to fail the run"
+    print(f"bad FMU over zenoh failed the run in {elapsed:.2f} s")
+    assert not log.exists() and not list(tmp_path.rglob("*.mcap"))
+    assert agent_processes_of(os.getpid()) == []  # every agent process is ended
+    assert list(scratch_tmpdir.iterdir()) == []  # with its folder and every FMU it unpacked

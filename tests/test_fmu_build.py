@@ -1,7 +1,7 @@
 """The project's own FMUs: they build, pass fmpy's validation, and compute eq. 5 of the paper.
 
 The physics is checked against an independent numpy transcription of eq. 5 (matrices M, C, Phi
-as printed in NOTES.md), the CoSimulation integrator against a numpy RK4 with the same steps.
+as written in docs/cpf-law.md), the CoSimulation integrator against a numpy RK4 with the same steps.
 """
 
 from __future__ import annotations
@@ -388,8 +388,10 @@ def test_wrong_guid_is_rejected_at_instantiate_with_a_logged_reason(fmus, load, 
     wrong = "{00000000-0000-0000-0000-000000000000}"
     md = read_model_description(str(fmus["vessel3dof", version]))
     right = md.guid if version == 2 else md.instantiationToken
-    with pytest.raises(Exception, match="Failed to instantiate"):
+    with pytest.raises(Exception) as refused:  # fmpy raises a bare Exception here
         load("vessel3dof", version, "ME", guid=wrong)
+    expected = "Failed to instantiate model" if version == 2 else "Failed to instantiate FMU"
+    assert type(refused.value) is Exception and str(refused.value) == expected
     (rejected,) = load.opened
     name = "GUID" if version == 2 else "instantiationToken"
     assert rejected.errors() == [

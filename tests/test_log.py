@@ -17,11 +17,13 @@ from pathlib import Path
 
 import jsonschema
 import numpy as np
+import orjson
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
 import synthetic_run as synthetic
+from synthetic_run import write_step
 from cosim.errors import CosimError
 from cosim.log import RunLogWriter, finish_on_signals, load_run
 
@@ -32,7 +34,7 @@ STEPS = 200
 def write_synthetic(path: Path, steps: int = STEPS, **overrides) -> Path:
     with RunLogWriter(**{**synthetic.writer_arguments(path), **overrides}) as log:
         for tick in range(steps):
-            log.write_step(tick, *synthetic.step(tick))
+            write_step(log, tick, *synthetic.step(tick))
     return path
 
 
@@ -217,7 +219,7 @@ def test_non_finite_values_are_valid_json_and_come_back_as_nan(tmp_path):
     vessels["v2"]["zeta"] = float("nan")
     vessels["v3"]["tau"] = np.array([1.0, float("inf"), -2.0])
     with RunLogWriter(**synthetic.writer_arguments(path)) as log:
-        log.write_step(0, t, vessels, fleet, edges)
+        write_step(log, 0, t, vessels, fleet, edges)
 
     def reject(constant):
         raise AssertionError(f"non-standard JSON constant {constant}")
@@ -234,7 +236,7 @@ def test_steps_flushed_before_a_crash_are_recovered_without_the_footer(tmp_path)
     path, snapshot = tmp_path / "run.mcap", tmp_path / "killed.mcap"
     with RunLogWriter(**synthetic.writer_arguments(path), flush_every=5) as log:
         for tick in range(23):
-            log.write_step(tick, *synthetic.step(tick))
+            write_step(log, tick, *synthetic.step(tick))
         shutil.copyfile(path, snapshot)  # what the disk holds if the process dies now
     recovered = load_run(snapshot)
     assert not recovered.complete
@@ -250,7 +252,7 @@ def test_a_torn_last_chunk_is_dropped(tmp_path):
     path, torn = tmp_path / "run.mcap", tmp_path / "torn.mcap"
     with RunLogWriter(**synthetic.writer_arguments(path)) as log:
         for tick in range(10):
-            log.write_step(tick, *synthetic.step(tick))
+            write_step(log, tick, *synthetic.step(tick))
             if tick == 8:
                 size_after_nine_steps = path.stat().st_size
         size_after_ten_steps = path.stat().st_size
@@ -328,13 +330,17 @@ def test_a_stop_signal_finishes_the_file(tmp_path, stop_signal, returncode):
     assert_steps_match(log, range(len(log.ticks)))
 
 
-class SignalOnRead(float):
-    """A value that sends SIGTERM to this process when the writer converts it, i.e. in the
-    middle of writing a step."""
+class SignalOnRead(list):
+    """Values that send SIGTERM to this process the first time the writer reads one, i.e. in
+    the middle of writing a step."""
 
-    def __float__(self) -> float:
-        os.kill(os.getpid(), signal.SIGTERM)
-        return float(self.real)
+    sent = False
+
+    def __getitem__(self, index):
+        if not self.sent:
+            self.sent = True
+            os.kill(os.getpid(), signal.SIGTERM)
+        return super().__getitem__(index)
 
 
 def test_a_signal_inside_a_step_stops_the_run_after_that_step(tmp_path):
@@ -343,11 +349,13 @@ def test_a_signal_inside_a_step_stops_the_run_after_that_step(tmp_path):
     with pytest.raises(SystemExit) as stopped:
         with RunLogWriter(**synthetic.writer_arguments(path)) as log, finish_on_signals(log):
             for tick in range(3):
-                log.write_step(tick, *synthetic.step(tick))
-            t, vessels, fleet, edges = synthetic.step(3)
-            vessels["v1"]["gamma"] = SignalOnRead(vessels["v1"]["gamma"])
-            log.write_step(3, t, vessels, fleet, edges)
-            raise AssertionError("write_step returned although SIGTERM arrived during it")
+                write_step(log, tick, *synthetic.step(tick))
+            t, *step = synthetic.step(3)
+            vessels, fleet, edges, tick_sent = synthetic.packed_step(log, *step)
+            values = SignalOnRead(vessels)
+            log.write_packed_step(3, t, values, fleet, edges, tick_sent=tick_sent)
+            raise AssertionError("write_packed_step returned although SIGTERM arrived during it")
+    assert values.sent
     assert stopped.value.code == 143
     assert signal.getsignal(signal.SIGTERM) is before
     loaded = load_run(path)
@@ -360,7 +368,7 @@ def test_handlers_are_restored_after_a_clean_run(tmp_path):
     before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
     with RunLogWriter(**synthetic.writer_arguments(tmp_path / "clean.mcap")) as log, finish_on_signals(log):
         assert signal.getsignal(signal.SIGTERM) is not before[signal.SIGTERM]
-        log.write_step(0, *synthetic.step(0))
+        write_step(log, 0, *synthetic.step(0))
     assert {s: signal.getsignal(s) for s in before} == before
 
 
@@ -368,27 +376,32 @@ def test_a_fault_is_recorded_before_close(tmp_path):
     raised = tmp_path / "raised.mcap"
     with pytest.raises(RuntimeError):
         with RunLogWriter(**synthetic.writer_arguments(raised)) as log:
-            log.write_step(0, *synthetic.step(0))
+            write_step(log, 0, *synthetic.step(0))
             raise RuntimeError("plant of v3 diverged")
     loaded = load_run(raised)
     assert loaded.complete and loaded.faults == ["run ended by RuntimeError: plant of v3 diverged"]
     assert loaded.ticks.tolist() == [0]
 
 
-def test_a_bad_step_writes_nothing_of_itself(tmp_path):
+class Unwritable:
+    """Not a number: JSON encoding fails on it."""
+
+
+def test_a_step_that_fails_to_encode_writes_nothing_of_itself(tmp_path):
+    """Every message of a step is encoded before any is added: a value that fails in the last
+    vessel's record leaves none of the earlier vessels' records in the file."""
     path = tmp_path / "bad.mcap"
     with RunLogWriter(**synthetic.writer_arguments(path)) as log:
-        log.write_step(0, *synthetic.step(0))
-        t, vessels, fleet, edges = synthetic.step(1)
-        del vessels["v3"]["zeta"]
-        with pytest.raises(ValueError, match=r"^vessel 'v3' record: undeclared fields \[\], missing fields \['zeta'\]$"):
-            log.write_step(1, t, vessels, fleet, edges)
-        with pytest.raises(ValueError, match=r"^edge message 'v1' -> 'v3': not an edge of the graph$"):
-            log.write_step(1, *synthetic.step(1)[:3], [("v1", "v3", 0, 1.0)])
-        with pytest.raises(ValueError, match=r"^write_step: tick 0 does not follow tick 0$"):
-            log.write_step(0, *synthetic.step(0))
-        log.write_step(1, *synthetic.step(1))
+        write_step(log, 0, *synthetic.step(0))
+        t, *step = synthetic.step(1)
+        vessels, fleet, edges, tick_sent = synthetic.packed_step(log, *step)
+        vessels[-1] = Unwritable()  # v3's last field, encoded after v1's and v2's records
+        with pytest.raises(TypeError):
+            log.write_packed_step(1, t, vessels, fleet, edges, tick_sent=tick_sent)
+        write_step(log, 1, *synthetic.step(1))
     assert_steps_match(load_run(path), range(2))
+    # tick 1 once: 3 vessel records, /tf, the fleet record and 4 edge messages
+    assert [message.sequence for _, _, message, _ in raw_messages(path)].count(1) == 3 + 1 + 1 + 4
 
 
 def test_unreadable_files_name_the_file(tmp_path):
@@ -514,9 +527,23 @@ def raw_records(path: Path) -> list[tuple[str, int, int, int, bytes]]:
                 for _, channel, message in make_reader(stream).iter_messages(log_time_order=False)]
 
 
-def test_packed_steps_write_the_bytes_write_step_writes(tmp_path):
-    """The same steps through write_step and write_packed_step give the same file, byte for byte,
-    for finite numbers of every kind and for non-finite ones (written as null)."""
+def step_messages(head: dict, fields: dict[str, int], values: dict) -> bytes:
+    """A record's JSON as the log must hold it, spelt out: `head`, then every field in declared
+    order, a scalar as a number and a vector as a list, non-finite values as null."""
+    message = dict(head)
+    for name, length in fields.items():
+        message[name] = float(values[name]) if length == 1 else [float(value) for value in values[name]]
+    return orjson.dumps(message)
+
+
+def reject_constant(constant):
+    raise AssertionError(f"non-standard JSON constant {constant}")
+
+
+def test_packed_steps_write_every_number_exactly(tmp_path):
+    """write_packed_step writes each step's messages in the fixed order, each record the JSON of
+    its fields (shortest round-trip numbers, null for non-finite ones), so every finite number of
+    every kind reads back bit for bit; the dict helper the other tests use writes the same bytes."""
     rng = np.random.default_rng(2024)
     steps = [random_step(rng) for _ in range(300)]
     nan_step = synthetic.step(0)[1:]
@@ -526,29 +553,65 @@ def test_packed_steps_write_the_bytes_write_step_writes(tmp_path):
     steps.insert(3, nan_step[:2] + ([float("nan"), 1.0, 2.0, 3.0],))
     edge_order = list(synthetic.EDGES)  # already the writer's edge order
     by_dict, by_packed = tmp_path / "dict.mcap", tmp_path / "packed.mcap"
-    with RunLogWriter(**synthetic.writer_arguments(by_dict)) as log:
-        assert list(log.edges) == edge_order
-        for tick, (vessels, fleet, edges) in enumerate(steps):
-            messages = [(source, destination, tick - 1, value) for (source, destination), value in zip(edge_order, edges)]
-            log.write_step(tick, synthetic.step_time(tick), vessels, fleet, messages)
     with RunLogWriter(**synthetic.writer_arguments(by_packed)) as log:
+        assert list(log.edges) == edge_order
         for tick, (vessels, fleet, edges) in enumerate(steps):
             log.write_packed_step(
                 tick, synthetic.step_time(tick),
                 packed(synthetic.VESSEL_FIELDS, [vessels[vessel_id] for vessel_id in synthetic.VESSEL_IDS]),
                 packed(synthetic.FLEET_FIELDS, [fleet]), edges, tick_sent=tick - 1,
             )
-    assert raw_records(by_packed) == raw_records(by_dict)
+    with RunLogWriter(**synthetic.writer_arguments(by_dict)) as log:
+        for tick, (vessels, fleet, edges) in enumerate(steps):
+            messages = [(source, destination, tick - 1, value) for (source, destination), value in zip(edge_order, edges)]
+            write_step(log, tick, synthetic.step_time(tick), vessels, fleet, messages)
     assert by_packed.read_bytes() == by_dict.read_bytes()
+
+    per_step = len(synthetic.VESSEL_IDS) + 2 + len(edge_order)  # records, /tf, fleet, edges
+    written = [record for record in raw_records(by_packed) if record[0] not in ("/scene/paths", "/scene/vessels")]
+    assert len(written) == per_step * len(steps)
+    for tick, (vessels, fleet, edges) in enumerate(steps):
+        t = synthetic.step_time(tick)
+        head = {"tick": tick, "t": t}
+        expected = [(f"/vessels/{v}/record", step_messages(head, synthetic.VESSEL_FIELDS, vessels[v])) for v in synthetic.VESSEL_IDS]
+        expected.append(("/tf", None))
+        expected.append(("/fleet/cooperation", step_messages(head, synthetic.FLEET_FIELDS, fleet)))
+        expected += [
+            (f"/network/edge/{source}/{destination}", step_messages({**head, "tick_sent": tick - 1}, {"value": 1}, {"value": value}))
+            for (source, destination), value in zip(edge_order, edges)
+        ]
+        got = written[tick * per_step : (tick + 1) * per_step]
+        log_time = round(t * 1e9)
+        assert [(topic, lt, pt, sequence) for topic, lt, pt, sequence, _ in got] == [
+            (topic, log_time, log_time, tick) for topic, _ in expected
+        ], tick
+        for (topic, data), (_, *_, actual) in zip(expected, got):
+            json.loads(actual, parse_constant=reject_constant)
+            if data is not None:
+                assert actual == data, (tick, topic)
+
     loaded = load_run(by_packed)
     assert np.isnan(loaded.fleet["V_c"][3]) and np.isnan(loaded.edges[("v1", "v2")]["value"][3])
+    assert np.isnan(loaded.vessels["v1"]["psi"][3]) and np.isnan(loaded.vessels["v2"]["tau"][3, 1:]).all()
     # Every finite number reads back exactly (the shortest round-trip text), the rest as NaN.
     for vessel_id in synthetic.VESSEL_IDS:
         for name in synthetic.VESSEL_FIELDS:
-            written = np.array([vessels[vessel_id][name] for vessels, _, _ in steps], dtype=float)
-            written[~np.isfinite(written)] = np.nan
-            read = loaded.vessels[vessel_id][name].reshape(written.shape)
-            assert np.array_equal(read, written, equal_nan=True), (vessel_id, name)
+            written_values = np.array([vessels[vessel_id][name] for vessels, _, _ in steps], dtype=float)
+            finite = np.isfinite(written_values)
+            read = loaded.vessels[vessel_id][name].reshape(written_values.shape)
+            assert np.array_equal(bits(read[finite]), bits(written_values[finite])), (vessel_id, name)
+            assert np.isnan(read[~finite]).all(), (vessel_id, name)
+    for name in synthetic.FLEET_FIELDS:
+        written_values = np.array([fleet[name] for _, fleet, _ in steps], dtype=float)
+        finite = np.isfinite(written_values)
+        read = loaded.fleet[name].reshape(written_values.shape)
+        assert np.array_equal(bits(read[finite]), bits(written_values[finite])) and np.isnan(read[~finite]).all(), name
+    for rank, edge in enumerate(edge_order):
+        written_values = np.array([edges[rank] for _, _, edges in steps], dtype=float)
+        finite = np.isfinite(written_values)
+        read = loaded.edges[edge]["value"]
+        assert np.array_equal(bits(read[finite]), bits(written_values[finite])) and np.isnan(read[~finite]).all(), edge
+        assert loaded.edges[edge]["tick_sent"].tolist() == [tick - 1 for tick in range(len(steps))]
 
 
 def test_a_bad_packed_step_writes_nothing_of_itself(tmp_path):
@@ -581,15 +644,14 @@ def test_a_diverged_heading_is_logged_with_no_rotation(tmp_path):
 
 
 def paper_recorder_parts(tmp_path: Path, name: str):
-    from cosim.assembly import record_layouts
+    """The paper scenario's run plan and a log opened for it, as a run opens one."""
     from cosim.config.loading import load_scenario
     from cosim.locations import CONFIGS
-    from cosim.run import law_kind, make_recorder, open_log
+    from cosim.plan import make_plan
+    from cosim.run import open_log
 
-    scenario = load_scenario(CONFIGS / "paper.yaml", ["log.figures=false"])
-    fleet = law_kind(scenario.controller.type).fleet(scenario)
-    writer = open_log(scenario, "packed-test", tmp_path / name, fleet)
-    return scenario, record_layouts(scenario), fleet, writer, make_recorder
+    plan = make_plan(load_scenario(CONFIGS / "paper.yaml", ["log.figures=false"]))
+    return plan, open_log(plan, "packed-test", tmp_path / name)
 
 
 def fleet_record(decoded: dict, fleet) -> dict:
@@ -605,50 +667,65 @@ def fleet_record(decoded: dict, fleet) -> dict:
 @pytest.mark.filterwarnings("ignore:overflow encountered in matmul:RuntimeWarning")
 def test_the_step_recorder_logs_what_decoding_every_record_would(tmp_path):
     """The recorder's packed path against the plain one (decode each record, split off what
-    crossed each edge, evaluate the fleet from dicts, write_step): the same file, byte for byte."""
+    crossed each edge, evaluate the fleet from dicts, write the step): the same file, byte for byte."""
     from agents.vessel_agent import received_field
-    from cosim.assembly import neighbour_ids
+    from cosim.step_recorder import StepRecorder
 
     rng = np.random.default_rng(7)
-    scenario, layouts, fleet, plain_writer, make_recorder = paper_recorder_parts(tmp_path, "plain.mcap")
-    ticks = []
-    for _ in range(200):
-        records = {}
-        for vessel_id, layout in layouts.items():
-            numbers = iter(awkward_numbers(rng, layout.size))
-            records[vessel_id] = layout.encode(
-                {name: np.array([next(numbers) for _ in range(length)]) for name, length in layout.fields.items()}
-            )
-        ticks.append(records)
-    in_neighbours = {vessel.id: neighbour_ids(scenario, vessel) for vessel in scenario.resolved_vessels()}
+    plan, plain_writer = paper_recorder_parts(tmp_path, "plain.mcap")
+    layouts = {vessel.id: vessel.layout for vessel in plan.vessels}
+    ticks = [
+        {vessel_id: layout.pack(awkward_numbers(rng, layout.size)) for vessel_id, layout in layouts.items()}
+        for _ in range(200)
+    ]
     with plain_writer:
         for tick, records in enumerate(ticks):
             decoded = {vessel_id: layouts[vessel_id].decode(records[vessel_id]) for vessel_id in layouts}
-            edges = [(source, target, tick, decoded[target].pop(received_field(source)))
-                     for target in decoded for source in in_neighbours[target]]
-            plain_writer.write_step(tick, tick * scenario.time.step, decoded, fleet_record(decoded, fleet), edges)
-    _, _, _, packed_writer, _ = paper_recorder_parts(tmp_path, "packed.mcap")
+            edges = [(source, vessel.id, tick, decoded[vessel.id].pop(received_field(source)))
+                     for vessel in plan.vessels for source in vessel.neighbours]
+            assert sorted((source, target) for source, target, _, _ in edges) == sorted(plan.edges)
+            write_step(plain_writer, tick, plan.time_of(tick), decoded, fleet_record(decoded, plan.fleet), edges)
+    plan, packed_writer = paper_recorder_parts(tmp_path, "packed.mcap")
+    steps_seen = []
     with packed_writer:
-        recorder = make_recorder(scenario, packed_writer, None, fleet)
+        recorder = StepRecorder(plan, packed_writer, steps_seen.append)
         for tick, records in enumerate(ticks):
             recorder(tick, records)
-    assert recorder.ticks_done == len(ticks)
+    assert recorder.ticks_done == len(ticks) and steps_seen == list(range(len(ticks)))
     assert raw_records(tmp_path / "packed.mcap") == raw_records(tmp_path / "plain.mcap")
     assert (tmp_path / "packed.mcap").read_bytes() == (tmp_path / "plain.mcap").read_bytes()
 
 
+def test_the_plan_gives_every_vessel_the_record_the_recorder_reads(tmp_path):
+    """What the recorder relies on: each vessel's record is the logged fields and one payload
+    per neighbour it hears, and the log's edges are exactly those it hears over."""
+    from agents.vessel_agent import received_field
+
+    plan, writer = paper_recorder_parts(tmp_path, "run.mcap")
+    with writer:
+        assert writer.vessel_fields == dict(plan.logged_fields)
+        assert sorted(writer.edges) == sorted(plan.edges)
+        assert writer.edge_payload_length == plan.controller.message_size
+    for vessel in plan.vessels:
+        expected = dict(plan.logged_fields) | {received_field(source): plan.controller.message_size for source in vessel.neighbours}
+        assert vessel.layout.fields == expected, vessel.id
+    assert {target: sorted(source for source, t in plan.edges if t == target) for target in plan.ids} == {
+        vessel.id: sorted(vessel.neighbours) for vessel in plan.vessels
+    }
+
+
 def test_the_step_recorder_rejects_records_that_do_not_fit(tmp_path):
-    from cosim.records import RecordLayout
     from cosim.step_recorder import StepRecorder
 
-    scenario, layouts, fleet, writer, make_recorder = paper_recorder_parts(tmp_path, "run.mcap")
+    plan, writer = paper_recorder_parts(tmp_path, "run.mcap")
+    layouts = {vessel.id: vessel.layout for vessel in plan.vessels}
     with writer:
-        recorder = make_recorder(scenario, writer, None, fleet)
-        records = {vessel_id: bytes(8 * layout.size) for vessel_id, layout in layouts.items()}
-        records["v2"] = records["v2"][:-8]
-        with pytest.raises(ValueError, match=f"^record of {layouts['v2'].size - 1} values does not match its layout of {layouts['v2'].size}$"):
-            recorder(0, records)
-        short = dict(layouts)
-        short["v3"] = RecordLayout({name: length for name, length in layouts["v3"].fields.items() if name != "mu"})
-        with pytest.raises(ValueError, match=r"^vessel 'v3': record fields \{.*\} do not match the logged fields and what it receives, \{.*'mu': 1.*\}$"):
-            StepRecorder(recorder.vessel_ids, short, recorder.in_neighbours, fleet, writer, lambda tick: 0.1 * tick)
+        recorder = StepRecorder(plan, writer)
+        records = {vessel_id: bytes(layout.byte_size) for vessel_id, layout in layouts.items()}
+        short = {**records, "v2": records["v2"][:-8]}
+        size = layouts["v2"].byte_size
+        with pytest.raises(ValueError, match=f"^record of {size - 8} bytes does not match its layout of {size}$"):
+            recorder(0, short)
+        assert recorder.ticks_done == 0
+        recorder(0, records)  # nothing of the rejected tick was written: tick 0 still follows none
+    assert load_run(tmp_path / "run.mcap").ticks.tolist() == [0]

@@ -11,7 +11,7 @@ import subprocess
 
 import pytest
 from netns import TEST_SUBNET, namespaces, netns_lab, require_netns
-from zenoh_toy_agent import Consensus, step_in_process, toy_argv
+from zenoh_toy_agent import Consensus, run_in_process, step_in_process, toy_argv
 
 pytestmark = pytest.mark.netns
 
@@ -72,3 +72,4 @@ def test_toy_run_across_namespaces_matches_in_process(tmp_path, orchestrator_mod
             assert process.returncode == 0, (vessel, stderr.decode())
     history = [[bytes.fromhex(record) for record in row] for row in json.loads(out.read_text())]
     assert history == step_in_process(FOUR, TICKS)
+    assert history == run_in_process(FOUR, TICKS)[0]

@@ -1,6 +1,6 @@
 """The vessel FMU stepped through the plant layer agrees with eq. 5 integrated here, independently.
 
-Eq. 5 (NOTES.md): eta_dot = J(psi) nu_r + nu_c,  M nu_r_dot = tau - C(nu_r) nu_r + Phi(nu_r) phi.
+Eq. 5 (docs/cpf-law.md): eta_dot = J(psi) nu_r + nu_c,  M nu_r_dot = tau - C(nu_r) nu_r + Phi(nu_r) phi.
 """
 
 from __future__ import annotations
@@ -166,33 +166,6 @@ def test_port_map_renames_scales_and_offsets(vessel_fmu):
             got = mapped.step(t, H, tau / 1000.0)
             expected = [si[0] * 1e-3 + 1.0, si[1] * 1e-3, si[2] * 180.0 / math.pi, plain.get_variable("u")]
             np.testing.assert_allclose(got, expected, rtol=1e-15, atol=1e-15)
-
-
-def go_on(plant, first: int, count: int) -> np.ndarray:
-    return np.array([plant.step(k * H, H, tau_at(k * H)).copy() for k in range(first, first + count)])
-
-
-@pytest.mark.parametrize("interface,method", [("me", "rk4"), ("me", "cvode"), ("cs", "rk4")])
-def test_restoring_a_state_reproduces_the_steps_bitwise(vessel_fmu, interface, method):
-    def opened():
-        return open_plant(vessel_fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface=interface,
-                          solver=SolverSettings(method=method))
-
-    with opened() as plant:
-        go_on(plant, 0, 50)
-        snapshot = plant.get_state()
-        blob = plant.serialize_state()
-        first = go_on(plant, 50, 50)
-        plant.set_state(snapshot)
-        assert plant.time == pytest.approx(50 * H)
-        second = go_on(plant, 50, 50)
-        plant.deserialize_state(blob)
-        third = go_on(plant, 50, 50)
-        plant.free_state(snapshot)
-    with opened() as other:
-        other.deserialize_state(blob)
-        fourth = go_on(other, 50, 50)
-    assert first.tobytes() == second.tobytes() == third.tobytes() == fourth.tobytes()
 
 
 def test_plants_of_one_fmu_in_one_process_are_independent(vessel_fmu):

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -77,15 +78,17 @@ def processes():
 
 
 def start_agents(processes: Processes, consensus: Consensus, run_id: str, *, mode: str, router_port: int,
-                 **extra_args: str) -> dict[str, object]:
-    """One agent process per vessel; peers also listen on a port of their own for the mesh."""
+                 traces: Path | None = None, **extra_args: str) -> dict[str, object]:
+    """One agent process per vessel; peers also listen on a port of their own for the mesh.
+    With `traces`, each agent writes the calls it got to `traces / <vessel>.json` as it ends."""
     own_ports = free_loopback_ports(len(consensus.vessels))
     extra = [item for name, value in extra_args.items() for item in (f"--{name.replace('_', '-')}", value)]
     agents = {}
     for vessel, port in zip(consensus.vessels, own_ports):
         listen = [endpoint(port)] if mode == "peer" else []
+        trace = ["--trace", str(traces / f"{vessel}.json")] if traces is not None else []
         argv = toy_argv("agent", consensus, run_id, mode=mode, listen=listen, connect=[endpoint(router_port)],
-                        extra=["--vessel", vessel, *extra])
+                        extra=["--vessel", vessel, *trace, *extra])
         agents[vessel] = processes.start(argv)
     return agents
 
@@ -183,6 +186,21 @@ def test_blame_falls_on_the_stuck_agent_not_on_those_waiting_for_it():
 def test_toy_agent_follows_the_step_agent_protocol():
     assert isinstance(LINE.agent("v2"), StepAgent)
     assert LINE.agent("v2").in_neighbours == ("v1", "v3")
+
+
+def test_toy_agent_integrates_in_advance_and_refuses_calls_out_of_order():
+    agent = PAIR.agent("v1")
+    with pytest.raises(OutOfOrder, match="^v1: step 0 called where message 0 was due$"):
+        agent.step(0, {"v2": PAIR.agent("v2").message(0)})
+    sent = agent.message(0)
+    record = agent.step(0, {"v2": PAIR.agent("v2").message(0)})
+    assert decode_record(record) == (2.0, 0.1 * (-1.0 - 2.0))
+    with pytest.raises(OutOfOrder, match="^v1: message 1 called where advance 0 was due$"):
+        agent.message(1)  # unadvanced, it would send tick 0's state again
+    agent.advance(0)
+    assert agent.message(1) != sent and decode_record(agent.step(1, {"v2": sent}))[0] == 2.0 + 0.1 * (-1.0 - 2.0)
+    assert agent.calls == [("message", 0), ("step", 0), ("advance", 0), ("message", 1), ("step", 1)]
+    assert lockstep_calls(2) == agent.calls
 
 
 # ---- configuration ----
@@ -318,6 +336,35 @@ def test_every_topology_matches_in_process_bit_for_bit(processes, consensus, nam
         assert wait_exit(process, timeout=10)[0] == 0
 
 
+def test_every_transport_calls_each_agent_in_lockstep_order_with_the_same_records(processes, tmp_path):
+    """message 0, step 0, advance 0, message 1, ... for every agent, in process and over Zenoh."""
+    ticks = 30
+    in_process, calls = run_in_process(FOUR, ticks)
+    expected = lockstep_calls(ticks)
+    assert expected[:7] == [("message", 0), ("step", 0), ("advance", 0), ("message", 1), ("step", 1),
+                            ("advance", 1), ("message", 2)]
+    assert expected[-1] == ("step", ticks - 1) and len(expected) == 3 * ticks - 1
+    assert calls == {vessel: expected for vessel in FOUR.vessels}  # `drive` ends on the last step
+
+    (port,) = free_loopback_ports(1)
+    agents = start_agents(processes, FOUR, "order", mode="peer", router_port=port, traces=tmp_path)
+    over_zenoh = orchestrate(FOUR, "order", ZenohSettings(listen=[endpoint(port)]), ticks=ticks)
+    for vessel, process in agents.items():
+        assert wait_exit(process, timeout=10) == (0, ""), vessel
+    assert over_zenoh == in_process  # bit-identical records
+    assert_matches_references(FOUR, over_zenoh, ticks)
+    for vessel in FOUR.vessels:
+        trace = read_trace(tmp_path / f"{vessel}.json")
+        assert trace[:len(expected)] == expected, vessel
+        # An agent over Zenoh does not know the last tick: it finishes tick ticks-1 (advance,
+        # message ticks) as soon as its record is out, and may step tick `ticks` (computed ahead
+        # of its clock) before the stop arrives. Nothing of that reaches a record.
+        assert trace[len(expected):] in (
+            [("advance", ticks - 1), ("message", ticks)],
+            [("advance", ticks - 1), ("message", ticks), ("step", ticks)],
+        ), (vessel, trace[len(expected):])
+
+
 def test_concurrent_runs_on_one_router_never_mix(processes):
     """Same vessel ids, different states and graphs, one shared router: only run ids keep them apart."""
     other = Consensus(x0={"v1": 10.0, "v2": -4.0, "v3": 7.5}, edges=(("v1", "v2"), ("v2", "v3"), ("v3", "v1")))
@@ -366,6 +413,50 @@ def test_killed_agent_is_named_at_once_and_the_others_exit(processes):
     assert time.monotonic() - killed_at[0] < 3.0
     assert wait_exit(agents["v2"], timeout=5)[0] == -signal.SIGKILL
     assert_exited_with_fault(agents, ["v1", "v3"], "run stopped by the orchestrator at tick")
+
+
+def test_an_exited_agent_fails_start_up_at_once_in_its_own_words():
+    """What `local_agents` posts when an agent process ends: no waiting for the start-up timeout."""
+    mailbox = Mailbox()
+    words = "agent v2 exited with 2: cosim: error: /fmus/bad.fmu: cannot load its binary: invalid ELF header"
+    settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
+    began = time.monotonic()
+    with pytest.raises(RunFault) as fault:
+        with ZenohOrchestrator(LINE.vessels, RunKeys("cosim", "exited"), settings, start_timeout=30,
+                               mailbox=mailbox) as orchestrator:
+            mailbox.post(Event(EventKind.EXITED, "v2", words.encode()))
+            orchestrator.start()
+    assert str(fault.value) == words
+    assert time.monotonic() - began < 5.0
+
+
+def test_an_exited_agent_fails_the_tick_at_once_and_the_others_are_stopped_with_its_words():
+    mailbox = Mailbox()
+    words = "agent v2 exited with 1: boom"
+
+    def on_records(tick: int, records: dict[str, bytes]) -> None:
+        if tick == 3:
+            mailbox.post(Event(EventKind.EXITED, "v2", words.encode()))
+
+    began = time.monotonic()
+    outcomes, error = run_pair_in_threads(5000, on_records, mailbox=mailbox)
+    assert time.monotonic() - began < 10.0
+    # Tick 4 was out when the news came; its records may already have been in.
+    assert isinstance(error, RunFault)
+    tick = {f"{words} (at tick {k})": k for k in (4, 5)}.get(str(error))
+    assert tick is not None, str(error)
+    for vessel in PAIR.vessels:
+        assert isinstance(outcomes[vessel], RunFault)
+        assert str(outcomes[vessel]) == f"agent {vessel}: run stopped by the orchestrator at tick {tick + 1}: {error}"
+
+
+def test_the_orchestrator_is_a_transport_only_inside_its_block():
+    settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
+    orchestrator = ZenohOrchestrator(LINE.vessels, RunKeys("cosim", "outside"), settings)
+    with pytest.raises(RuntimeError, match="^the orchestrator is used outside its `with` block$"):
+        orchestrator.start()
+    with pytest.raises(ValueError, match=r"^vessel ids must be unique and at least one: \['v1', 'v1'\]$"):
+        ZenohOrchestrator(["v1", "v1"], RunKeys("cosim", "twice"), settings)
 
 
 def test_stopped_agent_is_named_as_silent_after_the_deadline(processes):

@@ -1,1 +1,2 @@
-"""The cooperative path-following controller of the paper in /work/shared/paper, in numpy."""
+"""The paper's cooperative path-following controller: adaptive backstepping path following
+with current and damping estimation, plus graph-Laplacian coordination (docs/cpf-law.md)."""

@@ -78,7 +78,7 @@ def paper_gains() -> CpfGains:
 
 
 def paper_example(seed: int = 0, relative_error: float = 0.3) -> FleetSetup:
-    """Section 7 as read in NOTES.md: three identical vessels on ccw circles of radius 30, 40,
+    """Section 7 as read in docs/cpf-law.md ("The paper's example"): three identical vessels on ccw circles of radius 30, 40,
     50 m about the origin, R = (1, 4/3, 5/3), line graph 0-1-2, current (1, -1) m/s, vessel i
     (1-based) starting at (50 + 10 i, 10 (i - 1), pi/2) at rest relative to the water, with
     gamma = 0, gamma_dot = R v_L and estimates `relative_error` off (signs drawn from `seed`,

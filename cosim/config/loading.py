@@ -20,7 +20,7 @@ from pydantic import ValidationError
 
 from cosim.config.fields import KeyPath
 from cosim.config.fmu import BUILTIN_PREFIX
-from cosim.config.merge import deep_merge
+from cosim.config.merge import changes_type, deep_merge
 from cosim.config.messages import display_path, first_problem, key_path_text, show
 from cosim.config.scenario import Scenario
 from cosim.config.yaml_io import parse_yaml, read_yaml_file
@@ -186,6 +186,8 @@ def _apply_override(merged: dict, text: str, label: str) -> _Override:
             )
         path.append(step)
         if position == len(segments) - 1:
+            if step == "type" and isinstance(node, dict) and changes_type(node, {"type": value}):
+                node.clear()  # another type of section: the old type's keys go with it
             node[step] = value
         else:
             if isinstance(node, dict) and node.get(step) is None:

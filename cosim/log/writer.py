@@ -125,8 +125,8 @@ class RunLogWriter:
         self._record_length = sum(self._vessel_fields.values())
         self._edge_list = self._check_edges(edges)
         self._paths = self._check_paths(paths)
-        if edge_payload_length < 1:
-            raise ValueError(f"edge_payload_length is {edge_payload_length}, expected >= 1")
+        if self._edge_list and edge_payload_length < 1:
+            raise ValueError(f"edge_payload_length is {edge_payload_length}, expected >= 1 (the log has edges)")
         if flush_every < 1:
             raise ValueError(f"flush_every is {flush_every}, expected >= 1")
         self._payload_length = edge_payload_length

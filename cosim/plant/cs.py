@@ -11,11 +11,5 @@ class CsStepper:
     def __init__(self, access: FmiAccess) -> None:
         self.access = access
 
-    def capture(self) -> None:
-        return None
-
-    def restore(self, captured: None) -> None:
-        del captured
-
     def advance(self, t0: float, t1: float) -> None:
         self.access.do_step(t0, t1 - t0)

@@ -242,31 +242,6 @@ class FmiAccess(ABC):
     def do_step(self, t: float, h: float) -> None:
         """Advance a co-simulation FMU from ``t`` by ``h``."""
 
-    # -- FMU state -------------------------------------------------------------------
-
-    def _require_state_support(self, serialize: bool) -> None:
-        capability = "canSerializeFMUstate" if serialize else "canGetAndSetFMUstate"
-        if not getattr(self.description.interface, capability):
-            raise FmuError(f"{self.path}: the FMU does not declare {capability}")
-
-    def get_fmu_state(self) -> c_void_p:
-        self._require_state_support(serialize=False)
-        return self._call(self.fmu.getFMUState)
-
-    def set_fmu_state(self, state: c_void_p) -> None:
-        self._call(self.fmu.setFMUState, state)
-
-    def free_fmu_state(self, state: c_void_p) -> None:
-        self._call(self.fmu.freeFMUState, state)
-
-    def serialize_fmu_state(self, state: c_void_p) -> bytes:
-        self._require_state_support(serialize=True)
-        return self._call(self.fmu.serializeFMUState, state)
-
-    def deserialize_fmu_state(self, data: bytes) -> c_void_p:
-        self._require_state_support(serialize=True)
-        return self._call(self.fmu.deserializeFMUState, data)
-
     # -- tear-down -------------------------------------------------------------------
 
     def close(self) -> None:

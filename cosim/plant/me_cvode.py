@@ -82,14 +82,6 @@ class CvodeStepper:
             failure, self._failure = self._failure, None
             raise failure
 
-    # -- state capture ----------------------------------------------------------------
-
-    def capture(self) -> float | None:
-        return self.next_time_event
-
-    def restore(self, next_time_event: float | None) -> None:
-        self.next_time_event = next_time_event
-
     # -- stepping ---------------------------------------------------------------------
 
     def advance(self, t0: float, t1: float) -> None:

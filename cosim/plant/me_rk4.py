@@ -34,18 +34,6 @@ class Rk4Stepper:
         self._enter, self._terminate = access.enter_flag, access.terminate_flag
         self._one_plain_substep = not access.nz and self.substeps == 1
 
-    # -- state capture (the FMU state holds the rest) ------------------------------------
-
-    def capture(self) -> float | None:
-        return self.next_time_event
-
-    def restore(self, next_time_event: float | None) -> None:
-        self.next_time_event = next_time_event
-        self.access.read_states()
-        self.access.read_event_indicators()
-        self.x = list(self.access.x)
-        self.z = list(self.access.z)
-
     # -- stepping --------------------------------------------------------------------
 
     def advance(self, t0: float, t1: float) -> None:

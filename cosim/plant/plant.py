@@ -8,10 +8,7 @@ over [t, t + h] and returns the outputs at t + h.
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Mapping, Sequence
-from ctypes import c_void_p
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Protocol
 
@@ -28,30 +25,10 @@ from cosim.plant.ports import PortBinding, PortMap
 from cosim.plant.solver import SolverSettings
 
 _TIME_TOLERANCE = 1e-9
-_STATE_MAGIC = b"COSIMPS1"
-_STATE_HEADER = struct.Struct("<8sd?d")
 
 
 class Stepper(Protocol):
     def advance(self, t0: float, t1: float) -> None: ...
-
-    def capture(self) -> float | None: ...
-
-    def restore(self, captured: float | None) -> None: ...
-
-
-@dataclass(frozen=True, eq=False)
-class PlantState:
-    """A snapshot from ``Plant.get_state``: the FMU's own state plus the plant's clock.
-
-    It belongs to the plant that made it and lives until ``Plant.free_state`` or the plant's
-    close.
-    """
-
-    owner: int
-    fmu_state: c_void_p
-    time: float
-    integrator: float | None
 
 
 class _Ports:
@@ -81,7 +58,6 @@ class Plant:
     ) -> None:
         self._description = description
         self._access = access
-        self._stepper = stepper
         self.input_names = tuple(input_names)
         self.output_names = tuple(output_names)
         self._in = inputs
@@ -92,7 +68,6 @@ class Plant:
         self._in_identity, self._in_values = inputs.identity, inputs.block.values
         self._out_identity, self._out_view = outputs.identity, outputs.block.view
         self._advance = stepper.advance
-        self._states: dict[int, PlantState] = {}
         self._closed = False
         self._failure: FmuError | None = None
         self._unusable = False  # closed or failed: checked on every step, so one flag
@@ -196,74 +171,15 @@ class Plant:
         self._usable()
         return self._access.get_value(self._description.variable(name, "asked for"))
 
-    # -- state ------------------------------------------------------------------------
-
-    def get_state(self) -> PlantState:
-        """Snapshot of the plant (needs the FMU's canGetAndSetFMUstate)."""
-        self._usable()
-        state = PlantState(id(self), self._access.get_fmu_state(), self._time, self._stepper.capture())
-        self._states[id(state)] = state
-        return state
-
-    def set_state(self, state: PlantState) -> None:
-        """Return to a snapshot from ``get_state``; stepping on reproduces the same bits."""
-        self._usable()
-        if state.owner != id(self) or id(state) not in self._states:
-            raise ValueError(f"{self.path}: the state is not a live state of this plant")
-        self._access.set_fmu_state(state.fmu_state)
-        self._restore(state.time, state.integrator)
-
-    def free_state(self, state: PlantState) -> None:
-        """Release a snapshot's memory in the FMU before the plant closes."""
-        if self._states.pop(id(state), None) is not None and not self._closed:
-            self._access.free_fmu_state(state.fmu_state)
-
-    def serialize_state(self) -> bytes:
-        """The plant's state as bytes (needs the FMU's canSerializeFMUstate)."""
-        self._usable()
-        fmu_state = self._access.get_fmu_state()
-        try:
-            data = self._access.serialize_fmu_state(fmu_state)
-        finally:
-            self._access.free_fmu_state(fmu_state)
-        integrator = self._stepper.capture()
-        header = _STATE_HEADER.pack(_STATE_MAGIC, self._time, integrator is not None, integrator or 0.0)
-        return header + data
-
-    def deserialize_state(self, data: bytes) -> None:
-        """Return to a state from ``serialize_state`` (of a plant of the same FMU)."""
-        self._usable()
-        size = _STATE_HEADER.size
-        if len(data) < size or data[:8] != _STATE_MAGIC:
-            raise ValueError(f"{self.path}: not a serialized plant state")
-        _, time, has_event, next_event = _STATE_HEADER.unpack(data[:size])
-        fmu_state = self._access.deserialize_fmu_state(data[size:])
-        try:
-            self._access.set_fmu_state(fmu_state)
-        finally:
-            self._access.free_fmu_state(fmu_state)
-        self._restore(time, next_event if has_event else None)
-
-    def _restore(self, time: float, integrator: float | None) -> None:
-        self._time = time
-        self._access.time.value = time
-        self._stepper.restore(integrator)
-
     # -- life cycle -------------------------------------------------------------------
 
     def close(self) -> None:
         """Free the FMU and its files. Safe to call twice."""
         if self._closed:
             return
-        try:
-            if self._failure is None:
-                for state in self._states.values():
-                    self._access.free_fmu_state(state.fmu_state)
-        finally:
-            self._states.clear()
-            self._closed = True
-            self._unusable = True
-            self._access.close()
+        self._closed = True
+        self._unusable = True
+        self._access.close()
 
     def __enter__(self) -> Plant:
         return self
