@@ -5,8 +5,8 @@ Baseline, timed in the same run: the same vessel records JSON-encoded and writte
 mcap Writer in its default 1 MiB chunks, without the Foxglove channels or per-step flushes.
 The ratio says what the Foxglove scene, the network channels and crash safety cost.
 
-Both ways into the log are timed: `write_step` (records as dicts) and `write_packed_step`
-(records as flat floats, the orchestrator's per-tick path), which must write the same bytes.
+The log is written by `write_packed_step` (records as flat floats), the orchestrator's per-tick
+path.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import Writer
 
-from cosim.log import RunLogWriter, load_run
+from cosim.log.reader import load_run
+from cosim.log.writer import RunLogWriter
 
 STEPS = 6000
 VESSELS = ("v1", "v2", "v3")
@@ -51,15 +52,6 @@ def writer_arguments() -> dict:
         "vessel_ids": VESSELS, "edges": EDGES, "vessel_fields": FIELDS, "fleet_fields": FLEET_FIELDS,
         "paths": {vessel_id: 30.0 * circle for vessel_id in VESSELS},
     }
-
-
-def time_run_log(path: Path, steps: list) -> float:
-    path.unlink(missing_ok=True)  # the writer never overwrites a log
-    start = time.perf_counter()
-    with RunLogWriter(path, **writer_arguments()) as log:
-        for tick, (t, vessels, fleet, edges) in enumerate(steps):
-            log.write_step(tick, t, vessels, fleet, edges)
-    return time.perf_counter() - start
 
 
 def pack(fields: dict[str, int], records: list[dict]) -> list[float]:
@@ -113,25 +105,19 @@ def main() -> None:
     steps = make_steps()
     packed = packed_steps(steps)
     with tempfile.TemporaryDirectory() as tmp:
-        run_log, packed_log = Path(tmp) / "run.mcap", Path(tmp) / "packed.mcap"
-        ours = min(time_run_log(run_log, steps) for _ in range(3))
-        ours_packed = min(time_packed_run_log(packed_log, packed) for _ in range(3))
+        run_log = Path(tmp) / "run.mcap"
+        ours = min(time_packed_run_log(run_log, packed) for _ in range(3))
         baseline = min(time_baseline(Path(tmp) / "baseline.mcap", steps) for _ in range(3))
         start = time.perf_counter()
         loaded = load_run(run_log)
         read_time = time.perf_counter() - start
         size_mb = run_log.stat().st_size / 1e6
-        same_bytes = packed_log.read_bytes() == run_log.read_bytes()
     assert len(loaded.ticks) == STEPS
-    assert same_bytes, "write_packed_step and write_step wrote different logs"
-    print(f"run log write_step: {STEPS} steps x {len(VESSELS)} vessels in {ours:.2f} s = {STEPS / ours:,.0f} steps/s "
-          f"(flush every step, {size_mb:.1f} MB)")
-    print(f"run log write_packed_step: {ours_packed:.2f} s = {STEPS / ours_packed:,.0f} steps/s "
-          f"({1e6 * ours_packed / STEPS:.0f} us/step; the same bytes)")
+    print(f"run log write_packed_step: {STEPS} steps x {len(VESSELS)} vessels in {ours:.2f} s = "
+          f"{STEPS / ours:,.0f} steps/s ({1e6 * ours / STEPS:.0f} us/step, {size_mb:.1f} MB)")
     print(f"baseline (plain mcap, vessel records only, 1 MiB chunks): {baseline:.2f} s = {STEPS / baseline:,.0f} steps/s")
-    print(f"ratio run log / baseline time: write_step {ours / baseline:.2f}, write_packed_step {ours_packed / baseline:.2f}")
-    print(f"goal: >= 3000 steps/s -> {'met' if STEPS / ours_packed >= 3000 else 'NOT met'} (packed), "
-          f"{'met' if STEPS / ours >= 3000 else 'NOT met'} (write_step)")
+    print(f"ratio run log / baseline time: {ours / baseline:.2f}")
+    print(f"goal: >= 3000 steps/s -> {'met' if STEPS / ours >= 3000 else 'NOT met'}")
     print(f"load_run of the same file: {read_time:.2f} s")
 
 

@@ -97,7 +97,8 @@ def plant_parameters(fmu: ResolvedFmu) -> dict[str, float]:
 def make_plan(scenario: Scenario) -> RunPlan:
     kind = controller_type(scenario.controller.type)
     ids = [v.id for v in scenario.vessels]
-    edges = scenario.edge_indices() if kind.message_size else []
+    graph = scenario.edge_indices()
+    edges = graph if kind.message_size else []  # a law that sends nothing has no edges to use
     vessels = []
     settings = []
     for index, vessel in enumerate(scenario.vessels):
@@ -122,6 +123,6 @@ def make_plan(scenario: Scenario) -> RunPlan:
         controller=kind,
         vessels=tuple(vessels),
         edges=tuple((ids[i], ids[j]) for a, b in edges for i, j in ((a, b), (b, a))),
-        fleet=kind.fleet(settings, scenario.edge_indices()),
+        fleet=kind.fleet(settings, graph),
         logged_fields=record_fields(kind.record_fields, (), kind.message_size),
     )

@@ -64,9 +64,9 @@ def run_command(args: argparse.Namespace) -> int:
             figures=False if args.no_figures else None,
         )
     print_summary(controller_type(scenario.controller.type), result.log, result.metrics)
-    console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")
+    console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)", soft_wrap=True)
     for figure in result.figures:
-        console.print(f"figure: {figure}")
+        console.print(f"figure: {figure}", soft_wrap=True)
     return 0
 
 
@@ -111,5 +111,5 @@ def plot_command(args: argparse.Namespace) -> int:
     log = read_log(args.log)
     folder = args.out or args.log.parent
     for figure in controller_of(log).figures(log, folder / args.log.stem):
-        console.print(f"figure: {figure}")
+        console.print(f"figure: {figure}", soft_wrap=True)
     return 0

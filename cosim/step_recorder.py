@@ -51,7 +51,9 @@ class StepRecorder:
         blobs = [records[v] for v in self.plan.ids]
         if list(map(len, blobs)) != self._sizes:
             for vessel, blob in zip(self.plan.vessels, blobs):
-                vessel.layout.decode(blob)  # raises, naming the sizes
+                if len(blob) != vessel.layout.byte_size:
+                    raise ValueError(f"vessel {vessel.id}: record of {len(blob)} bytes at tick {tick}, "
+                                     f"its layout has {vessel.layout.byte_size}")
         values = self._unpack(b"".join(blobs))
         arranged = self._arrange(values)
         split = self._vessel_length

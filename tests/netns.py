@@ -8,6 +8,7 @@ pid and a sequence number, so labs of concurrent test processes never collide.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import os
@@ -100,10 +101,8 @@ class NetnsLab:
             if process.poll() is None:
                 process.kill()
         for process in self.processes:
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 process.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
 
 
 @contextmanager

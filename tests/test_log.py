@@ -22,10 +22,11 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-import synthetic_run as synthetic
-from synthetic_run import write_step
 from cosim.errors import CosimError
 from cosim.log import RunLogWriter, finish_on_signals, load_run
+
+import synthetic_run as synthetic
+from synthetic_run import write_step
 
 HELPER = Path(__file__).with_name("synthetic_run.py")
 STEPS = 200
@@ -141,8 +142,8 @@ def test_channels_carry_valid_json_schemas_with_foxglove_names(run_file):
         jsonschema.Draft202012Validator.check_schema(document)
         validators[topic] = jsonschema.Draft202012Validator(document)
 
-    validated = {topic: 0 for topic in channels}
-    for _, channel, message, decoded in raw_messages(run_file):
+    validated = dict.fromkeys(channels, 0)
+    for _, channel, _, decoded in raw_messages(run_file):
         if validated[channel.topic] < 5:  # a few of every channel
             validators[channel.topic].validate(decoded)
             validated[channel.topic] += 1
@@ -346,15 +347,18 @@ class SignalOnRead(list):
 def test_a_signal_inside_a_step_stops_the_run_after_that_step(tmp_path):
     path = tmp_path / "deferred.mcap"
     before = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(SystemExit) as stopped:
-        with RunLogWriter(**synthetic.writer_arguments(path)) as log, finish_on_signals(log):
-            for tick in range(3):
-                write_step(log, tick, *synthetic.step(tick))
-            t, *step = synthetic.step(3)
-            vessels, fleet, edges, tick_sent = synthetic.packed_step(log, *step)
-            values = SignalOnRead(vessels)
-            log.write_packed_step(3, t, values, fleet, edges, tick_sent=tick_sent)
-            raise AssertionError("write_packed_step returned although SIGTERM arrived during it")
+    with (
+        pytest.raises(SystemExit) as stopped,
+        RunLogWriter(**synthetic.writer_arguments(path)) as log,
+        finish_on_signals(log),
+    ):
+        for tick in range(3):
+            write_step(log, tick, *synthetic.step(tick))
+        t, *step = synthetic.step(3)
+        vessels, fleet, edges, tick_sent = synthetic.packed_step(log, *step)
+        values = SignalOnRead(vessels)
+        log.write_packed_step(3, t, values, fleet, edges, tick_sent=tick_sent)
+        raise AssertionError("write_packed_step returned although SIGTERM arrived during it")
     assert values.sent
     assert stopped.value.code == 143
     assert signal.getsignal(signal.SIGTERM) is before
@@ -374,10 +378,9 @@ def test_handlers_are_restored_after_a_clean_run(tmp_path):
 
 def test_a_fault_is_recorded_before_close(tmp_path):
     raised = tmp_path / "raised.mcap"
-    with pytest.raises(RuntimeError):
-        with RunLogWriter(**synthetic.writer_arguments(raised)) as log:
-            write_step(log, 0, *synthetic.step(0))
-            raise RuntimeError("plant of v3 diverged")
+    with pytest.raises(RuntimeError), RunLogWriter(**synthetic.writer_arguments(raised)) as log:
+        write_step(log, 0, *synthetic.step(0))
+        raise RuntimeError("plant of v3 diverged")
     loaded = load_run(raised)
     assert loaded.complete and loaded.faults == ["run ended by RuntimeError: plant of v3 diverged"]
     assert loaded.ticks.tolist() == [0]
@@ -550,7 +553,7 @@ def test_packed_steps_write_every_number_exactly(tmp_path):
     nan_step[0]["v1"]["psi"] = float("nan")
     nan_step[0]["v2"]["tau"] = np.array([1.0, float("inf"), -float("inf")])
     nan_step[1]["V_c"] = float("nan")
-    steps.insert(3, nan_step[:2] + ([float("nan"), 1.0, 2.0, 3.0],))
+    steps.insert(3, (*nan_step[:2], [float("nan"), 1.0, 2.0, 3.0]))
     edge_order = list(synthetic.EDGES)  # already the writer's edge order
     by_dict, by_packed = tmp_path / "dict.mcap", tmp_path / "packed.mcap"
     with RunLogWriter(**synthetic.writer_arguments(by_packed)) as log:
@@ -724,7 +727,7 @@ def test_the_step_recorder_rejects_records_that_do_not_fit(tmp_path):
         records = {vessel_id: bytes(layout.byte_size) for vessel_id, layout in layouts.items()}
         short = {**records, "v2": records["v2"][:-8]}
         size = layouts["v2"].byte_size
-        with pytest.raises(ValueError, match=f"^record of {size - 8} bytes does not match its layout of {size}$"):
+        with pytest.raises(ValueError, match=f"^vessel v2: record of {size - 8} bytes at tick 0, its layout has {size}$"):
             recorder(0, short)
         assert recorder.ticks_done == 0
         recorder(0, records)  # nothing of the rejected tick was written: tick 0 still follows none

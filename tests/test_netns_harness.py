@@ -10,6 +10,7 @@ import json
 import subprocess
 
 import pytest
+
 from netns import TEST_SUBNET, namespaces, netns_lab, require_netns
 from zenoh_toy_agent import Consensus, run_in_process, step_in_process, toy_argv
 
@@ -30,7 +31,7 @@ def require_namespaces():
 
 def test_lab_is_removed_on_failure_and_leaves_the_host_namespace_alone():
     before = subprocess.run(["ip", "-o", "addr"], capture_output=True, text=True, check=True).stdout
-    with pytest.raises(RuntimeError, match="^failing inside the lab$"), netns_lab(2) as lab:
+    with pytest.raises(RuntimeError, match=r"^failing inside the lab$"), netns_lab(2) as lab:
         names = {lab.hub, *(host.namespace for host in lab.hosts)}
         assert names <= namespaces()
         assert [host.address for host in lab.hosts] == [f"{TEST_SUBNET}.1", f"{TEST_SUBNET}.2"]

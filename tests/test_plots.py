@@ -4,15 +4,12 @@ only that a PNG came out."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.image import imread
 
-import synthetic_run as synthetic
 from cosim.errors import CosimError
 from cosim.log import RunLogWriter, load_run
 from cosim.plots import (
@@ -23,6 +20,8 @@ from cosim.plots import (
     plot_los_errors,
     plot_trajectories,
 )
+
+import synthetic_run as synthetic
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 STEPS = 400

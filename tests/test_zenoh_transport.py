@@ -18,27 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
-from zenoh_toy_agent import (
-    Consensus,
-    OutOfOrder,
-    Processes,
-    decode_record,
-    lockstep_calls,
-    orchestrate_zenoh,
-    read_line,
-    read_trace,
-    run_in_process,
-    step_in_process,
-    toy_argv,
-    wait_exit,
-)
 
 from cosim.errors import RunFault
 from cosim.local_agents import free_loopback_ports
 from cosim.transport import frames
-from cosim.transport.inprocess import InProcessTransport
 from cosim.transport.keys import RunKeys
-from cosim.transport.lockstep import drive
 from cosim.transport.protocol import (
     AgentStatus,
     Event,
@@ -53,6 +37,21 @@ from cosim.transport.protocol import (
 from cosim.transport.zenoh_agent import run_agent
 from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
 from cosim.transport.zenoh_session import ZenohSettings, build_config, open_session
+
+from zenoh_toy_agent import (
+    Consensus,
+    OutOfOrder,
+    Processes,
+    decode_record,
+    lockstep_calls,
+    orchestrate_zenoh,
+    read_line,
+    read_trace,
+    run_in_process,
+    step_in_process,
+    toy_argv,
+    wait_exit,
+)
 
 FOUR = Consensus(
     x0={"v1": 1.0, "v2": -2.0, "v3": 0.5, "v4": 3.25},
@@ -161,7 +160,7 @@ def test_inbox_keeps_first_frame_drops_stale_and_holds_future_ticks():
 def test_inbox_refuses_incomplete_or_taken_ticks():
     inbox = TickInbox(["v1", "v2"])
     inbox.offer("v2", 0, b"x")
-    with pytest.raises(ValueError, match="^tick 0 is incomplete: no frame yet from v1$"):
+    with pytest.raises(ValueError, match=r"^tick 0 is incomplete: no frame yet from v1$"):
         inbox.take(0)
     inbox.offer("v1", 0, b"y")
     inbox.take(0)
@@ -190,12 +189,12 @@ def test_toy_agent_follows_the_step_agent_protocol():
 
 def test_toy_agent_integrates_in_advance_and_refuses_calls_out_of_order():
     agent = PAIR.agent("v1")
-    with pytest.raises(OutOfOrder, match="^v1: step 0 called where message 0 was due$"):
+    with pytest.raises(OutOfOrder, match=r"^v1: step 0 called where message 0 was due$"):
         agent.step(0, {"v2": PAIR.agent("v2").message(0)})
     sent = agent.message(0)
     record = agent.step(0, {"v2": PAIR.agent("v2").message(0)})
     assert decode_record(record) == (2.0, 0.1 * (-1.0 - 2.0))
-    with pytest.raises(OutOfOrder, match="^v1: message 1 called where advance 0 was due$"):
+    with pytest.raises(OutOfOrder, match=r"^v1: message 1 called where advance 0 was due$"):
         agent.message(1)  # unadvanced, it would send tick 0's state again
     agent.advance(0)
     assert agent.message(1) != sent and decode_record(agent.step(1, {"v2": sent}))[0] == 2.0 + 0.1 * (-1.0 - 2.0)
@@ -221,7 +220,7 @@ def test_config_states_endpoints_and_disables_multicast():
 def test_settings_reject_a_client_without_router_and_unknown_modes():
     with pytest.raises(ValueError, match=r"^a zenoh client needs a router endpoint in `connect`"):
         ZenohSettings(mode="client")
-    with pytest.raises(ValueError, match="^zenoh mode 'mesh' is not one of peer, client, router$"):
+    with pytest.raises(ValueError, match=r"^zenoh mode 'mesh' is not one of peer, client, router$"):
         ZenohSettings(mode="mesh")
 
 
@@ -279,7 +278,7 @@ def run_pair_in_threads(ticks: int, on_records, *, agents_listen: bool = True, s
     try:
         orchestrate_zenoh(PAIR.vessels, keys, ZenohSettings(listen=[endpoint(port)]), ticks, on_records,
                           start_timeout=start_timeout, mailbox=mailbox)
-    except BaseException as raised:  # handed to the test to check
+    except BaseException as raised:  # noqa: BLE001 - whatever it is, the test checks it
         error = raised
     for thread in threads:
         thread.join(timeout=15)
@@ -318,7 +317,7 @@ def test_peers_that_cannot_reach_each_other_are_named_with_what_they_miss():
 
 
 def test_keys_and_settings_must_agree_on_the_prefix():
-    with pytest.raises(ValueError, match="^run keys use prefix 'fleet' but the zenoh settings say 'cosim'$"):
+    with pytest.raises(ValueError, match=r"^run keys use prefix 'fleet' but the zenoh settings say 'cosim'$"):
         run_agent(PAIR.agent("v1"), RunKeys("fleet", "r"), ZenohSettings())
 
 
@@ -344,7 +343,7 @@ def test_every_transport_calls_each_agent_in_lockstep_order_with_the_same_record
     assert expected[:7] == [("message", 0), ("step", 0), ("advance", 0), ("message", 1), ("step", 1),
                             ("advance", 1), ("message", 2)]
     assert expected[-1] == ("step", ticks - 1) and len(expected) == 3 * ticks - 1
-    assert calls == {vessel: expected for vessel in FOUR.vessels}  # `drive` ends on the last step
+    assert calls == dict.fromkeys(FOUR.vessels, expected)  # `drive` ends on the last step
 
     (port,) = free_loopback_ports(1)
     agents = start_agents(processes, FOUR, "order", mode="peer", router_port=port, traces=tmp_path)
@@ -375,7 +374,7 @@ def test_concurrent_runs_on_one_router_never_mix(processes):
     def run(name: str, consensus: Consensus) -> None:
         try:
             results[name] = orchestrate(consensus, name, client, ticks=60)
-        except Exception as error:  # reported by the assertion below
+        except Exception as error:  # noqa: BLE001 - reported by the assertion below
             results[name] = error
 
     with open_session(ZenohSettings(mode="router", listen=[endpoint(port)])):
@@ -421,11 +420,11 @@ def test_an_exited_agent_fails_start_up_at_once_in_its_own_words():
     words = "agent v2 exited with 2: cosim: error: /fmus/bad.fmu: cannot load its binary: invalid ELF header"
     settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
     began = time.monotonic()
-    with pytest.raises(RunFault) as fault:
-        with ZenohOrchestrator(LINE.vessels, RunKeys("cosim", "exited"), settings, start_timeout=30,
-                               mailbox=mailbox) as orchestrator:
-            mailbox.post(Event(EventKind.EXITED, "v2", words.encode()))
-            orchestrator.start()
+    with pytest.raises(RunFault) as fault, ZenohOrchestrator(
+        LINE.vessels, RunKeys("cosim", "exited"), settings, start_timeout=30, mailbox=mailbox
+    ) as orchestrator:
+        mailbox.post(Event(EventKind.EXITED, "v2", words.encode()))
+        orchestrator.start()
     assert str(fault.value) == words
     assert time.monotonic() - began < 5.0
 
@@ -446,14 +445,17 @@ def test_an_exited_agent_fails_the_tick_at_once_and_the_others_are_stopped_with_
     tick = {f"{words} (at tick {k})": k for k in (4, 5)}.get(str(error))
     assert tick is not None, str(error)
     for vessel in PAIR.vessels:
+        # Each agent is stopped still on the failed tick, or done with it and waiting for the next.
         assert isinstance(outcomes[vessel], RunFault)
-        assert str(outcomes[vessel]) == f"agent {vessel}: run stopped by the orchestrator at tick {tick + 1}: {error}"
+        assert str(outcomes[vessel]) in [
+            f"agent {vessel}: run stopped by the orchestrator at tick {at}: {error}" for at in (tick, tick + 1)
+        ], str(outcomes[vessel])
 
 
 def test_the_orchestrator_is_a_transport_only_inside_its_block():
     settings = ZenohSettings(listen=[endpoint(free_loopback_ports(1)[0])])
     orchestrator = ZenohOrchestrator(LINE.vessels, RunKeys("cosim", "outside"), settings)
-    with pytest.raises(RuntimeError, match="^the orchestrator is used outside its `with` block$"):
+    with pytest.raises(RuntimeError, match=r"^the orchestrator is used outside its `with` block$"):
         orchestrator.start()
     with pytest.raises(ValueError, match=r"^vessel ids must be unique and at least one: \['v1', 'v1'\]$"):
         ZenohOrchestrator(["v1", "v1"], RunKeys("cosim", "twice"), settings)

@@ -15,6 +15,7 @@ Laplacian form. Run as a script it is one process of a Zenoh run: `agent` (one v
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import selectors
 import signal
@@ -250,10 +251,8 @@ class Processes:
                 except ProcessLookupError:
                     pass
         for process in self.started:
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 process.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
 
 
 def wait_exit(process: subprocess.Popen, timeout: float) -> tuple[int, str]:

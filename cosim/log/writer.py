@@ -151,7 +151,7 @@ class RunLogWriter:
             raise CosimError(f"{self.path}: a file is already there; choose another log path or remove it")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = open(self.path, "xb")
+            self._stream = open(self.path, "xb")  # noqa: SIM115 - open as long as the writer, closed by _finish
         except OSError as error:
             raise CosimError(f"{self.path}: cannot create the run log ({error.strerror})") from error
         try:

@@ -1,1 +1,1 @@
-"""Message transports: the lockstep step protocol over an in-process bus or over Zenoh."""
+"""Message transports: the lockstep protocol in one process or over Zenoh, behind one tick loop."""
