@@ -21,7 +21,8 @@ from pathlib import Path
 
 from rich.console import Console
 
-from cosim.batch import load_batch, run_batch
+from cosim.batch.loading import load_batch
+from cosim.batch.runner import run_batch
 from cosim.locations import CONFIGS
 
 WORKER_COUNTS = (1, 2)

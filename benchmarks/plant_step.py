@@ -14,10 +14,10 @@ import statistics
 import time
 from collections.abc import Callable
 
-from cosim.fmu.build import ensure_fmu
 from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
-from cosim.plant.solver import SolverSettings
+from cosim.fmu.build import ensure_fmu
 from cosim.plant.plant import Plant, open_plant
+from cosim.plant.solver import SolverSettings
 
 H = 0.1
 TAU = (250.0, 30.0, 12.0)

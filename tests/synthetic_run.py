@@ -154,7 +154,7 @@ def write_step(writer, tick: int, t: float, vessels: dict, fleet: dict, edge_mes
 
 
 def _write_slowly(path: Path, steps: int, delay: float) -> None:
-    from cosim.log import RunLogWriter, finish_on_signals
+    from cosim.log.writer import RunLogWriter, finish_on_signals
 
     with RunLogWriter(**writer_arguments(path)) as log, finish_on_signals(log):
         print("ready", flush=True)

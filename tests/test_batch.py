@@ -14,9 +14,9 @@ import pytest
 from rich.console import Console
 
 from cosim.batch import cli as batch_cli
-from cosim.batch import load_batch, run_batch
+from cosim.batch.loading import load_batch
 from cosim.batch.results import TIMING_COLUMNS, case_log
-from cosim.batch.runner import select_cases
+from cosim.batch.runner import run_batch, select_cases
 from cosim.config.loading import load_scenario
 from cosim.errors import ConfigError
 from cosim.fmu.build import ensure_fmu

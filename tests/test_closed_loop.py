@@ -16,6 +16,7 @@ from cosim.errors import FmuError
 from cosim.log.reader import RunLog, load_run
 from cosim.plan import make_plan
 from cosim.run import run_scenario
+
 from conftest import PAPER_SCENARIO
 
 

@@ -8,13 +8,13 @@ from pathlib import Path
 
 import pytest
 
+from agents.cpf.law import estimate_signs
 from cosim.cli import main as cosim_main
 from cosim.config.loading import load_scenario, scenario_from_mapping
 from cosim.config.resolved import resolve_fmu
-from cosim.plan import make_plan
-from agents.cpf.law import estimate_signs
 from cosim.errors import ConfigError
 from cosim.locations import CONFIGS
+from cosim.plan import make_plan
 
 THREE_VESSELS = """\
 name: t

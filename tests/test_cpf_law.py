@@ -27,6 +27,7 @@ from agents.cpf.model import PAPER_VESSEL, VesselParameters
 from agents.errors import ControllerSettingsError
 from agents.graph import topology_edges
 from agents.paths import Circle, lawnmower
+
 from cpf_arrays import evaluate, integrate
 
 PAPER_GAINS = CpfGains(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),

@@ -35,8 +35,8 @@ from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu
 
 from cosim.errors import FmuError
-from cosim.fmu.build import BUILTIN_MODELS, build_fmu, ensure_fmu
 from cosim.fmu import build as fmu_build
+from cosim.fmu.build import BUILTIN_MODELS, build_fmu, ensure_fmu
 
 PAPER = {  # section 7 of the paper, and the current of the example
     "m_u": 421.8, "m_v": 1008.1, "I_r": 690.5,

@@ -17,11 +17,12 @@ import numpy as np
 import pytest
 
 import cosim.fmu.build as fmu_build
-from conftest import PAPER_SCENARIO
 from cosim.config.loading import load_scenario
 from cosim.errors import FmuError
 from cosim.log.reader import load_run
 from cosim.run import run_scenario
+
+from conftest import PAPER_SCENARIO
 
 YARD_NAMES = {
     "tau_u": "Fx", "tau_v": "Fy", "tau_r": "Mz",

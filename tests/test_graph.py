@@ -5,10 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.graph import (
-    adjacency, laplacian, laplacian_factor, neighbours, require_connected, topology_edges,
-)
 from agents.errors import ControllerSettingsError
+from agents.graph import (
+    adjacency,
+    laplacian,
+    laplacian_factor,
+    neighbours,
+    require_connected,
+    topology_edges,
+)
 
 HAND_WRITTEN = {
     "line": [[1, -1, 0, 0], [-1, 2, -1, 0], [0, -1, 2, -1], [0, 0, -1, 1]],

@@ -18,6 +18,7 @@ import pytest
 from cosim.config.loading import load_scenario
 from cosim.log.reader import load_run
 from cosim.run import run_scenario
+
 from conftest import PAPER_SCENARIO
 from cpf_independent import CirclePath, Controller, Plant, instant, sampled_loop
 

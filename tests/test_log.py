@@ -23,7 +23,8 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from cosim.errors import CosimError
-from cosim.log import RunLogWriter, finish_on_signals, load_run
+from cosim.log.reader import load_run
+from cosim.log.writer import RunLogWriter, finish_on_signals
 
 import synthetic_run as synthetic
 from synthetic_run import write_step

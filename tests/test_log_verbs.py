@@ -15,7 +15,7 @@ from cosim import run_cli
 from cosim.cli import main
 from cosim.config.loading import load_scenario
 from cosim.locations import CONFIGS
-from cosim.log import load_run
+from cosim.log.reader import load_run
 from cosim.run import run_scenario
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -12,6 +12,7 @@ from cosim.config.loading import load_scenario
 from cosim.errors import ConfigError
 from cosim.log.reader import load_run
 from cosim.run import run_scenario
+
 from conftest import PAPER_SCENARIO
 
 LOS_SCENARIO = PAPER_SCENARIO.parent / "los_baseline.yaml"

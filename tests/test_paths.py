@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.paths import Arc, Circle, Line, PathSequence, lawnmower
 from agents.errors import ControllerSettingsError
+from agents.paths import Arc, Circle, Line, PathSequence, lawnmower
 
 STEP = 1e-4
 

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from cosim.errors import ConfigError, FmuError
 from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
+from cosim.errors import ConfigError, FmuError
+from cosim.plant.plant import open_plant
 from cosim.plant.ports import PortBinding, PortMap
 from cosim.plant.solver import SolverSettings
-from cosim.plant.plant import open_plant
 
 Rewrite = Callable[[str, bytes], bytes | None]  # (member name, content) -> new content, None drops it
 

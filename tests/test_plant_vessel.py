@@ -13,9 +13,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
+from cosim.plant.plant import open_plant
 from cosim.plant.ports import PortBinding, PortMap
 from cosim.plant.solver import SolverSettings
-from cosim.plant.plant import open_plant
 
 
 @dataclass(frozen=True)

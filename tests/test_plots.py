@@ -11,7 +11,8 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 from cosim.errors import CosimError
-from cosim.log import RunLogWriter, load_run
+from cosim.log.reader import load_run
+from cosim.log.writer import RunLogWriter
 from cosim.plots import (
     draw_cpf_errors,
     draw_los_errors,

@@ -23,6 +23,7 @@ from cosim.errors import RunFault
 from cosim.local_agents import free_loopback_ports
 from cosim.transport import frames
 from cosim.transport.keys import RunKeys
+from cosim.transport.lockstep import drive
 from cosim.transport.protocol import (
     AgentStatus,
     Event,
@@ -302,11 +303,50 @@ def test_a_failing_log_stops_the_agents_with_its_reason():
     outcomes, error = run_pair_in_threads(25, on_records)
     assert isinstance(error, OSError)
     for vessel in PAIR.vessels:
-        # Tick 4 was already out when tick 3's log failed (logging overlaps the next tick), so
-        # the agents stepped it and were waiting for tick 5.
-        assert str(outcomes[vessel]) == (
-            f"agent {vessel}: run stopped by the orchestrator at tick 5: orchestrator failed: OSError('disk full')"
-        )
+        # Tick 4 was already out when tick 3's log failed (logging overlaps the next tick, see
+        # the test of `drive` below): an agent is stopped done with it and waiting for tick 5, or
+        # still waiting for its neighbour's message of tick 4 when the stop overtakes it.
+        assert str(outcomes[vessel]) in [
+            f"agent {vessel}: run stopped by the orchestrator at tick {tick}: orchestrator failed: OSError('disk full')"
+            for tick in (4, 5)
+        ], str(outcomes[vessel])
+
+
+class ScriptedTransport:
+    """A Transport that only writes down what `drive` asks of it."""
+
+    def __init__(self, log: list[tuple[str, int]]) -> None:
+        self.log = log
+
+    def start(self) -> None:
+        self.log.append(("start", -1))
+
+    def release(self, tick: int) -> None:
+        self.log.append(("release", tick))
+
+    def collect(self, tick: int) -> dict[str, bytes]:
+        self.log.append(("collect", tick))
+        return {"v1": bytes([tick])}
+
+
+def test_drive_releases_the_next_tick_before_handing_the_records_on():
+    log: list[tuple[str, int]] = []
+
+    def on_records(tick: int, records: dict[str, bytes]) -> None:
+        assert records == {"v1": bytes([tick])}
+        log.append(("records", tick))
+        if tick == 2:
+            raise OSError("disk full")
+
+    drive(ScriptedTransport(log), 2, on_records)
+    assert log == [("release", 0), ("collect", 0), ("release", 1), ("records", 0), ("collect", 1), ("records", 1)]
+    log.clear()
+    with pytest.raises(OSError, match="^disk full$"):
+        drive(ScriptedTransport(log), 10, on_records)
+    assert log[-3:] == [("collect", 2), ("release", 3), ("records", 2)]  # tick 3 was out when 2's log failed
+    log.clear()
+    drive(ScriptedTransport(log), 0, on_records)
+    assert log == []
 
 
 def test_peers_that_cannot_reach_each_other_are_named_with_what_they_miss():

@@ -20,13 +20,24 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from agents.graph import (
-    Edge, laplacian, laplacian_factor, neighbours, require_connected, validate_edges,
-)
 from agents.cpf.law import (
-    CpfGains, CpfLaw, composite_Vc, cooperation_error, estimate_signs, initial_estimates, lyapunov_V3,
+    CpfGains,
+    CpfLaw,
+    composite_Vc,
+    cooperation_error,
+    estimate_signs,
+    initial_estimates,
+    lyapunov_V3,
 )
 from agents.cpf.model import PAPER_VESSEL, VesselParameters, plant_rhs
+from agents.graph import (
+    Edge,
+    laplacian,
+    laplacian_factor,
+    neighbours,
+    require_connected,
+    validate_edges,
+)
 from agents.paths import Circle
 
 PLANT_STATES = 6       # eta (3), nu_r (3)

@@ -17,8 +17,8 @@ from pydantic import ValidationError
 
 from cosim.batch.cases import Case, case_id, override_text, sweep_points
 from cosim.batch.spec import BASE_AXIS, BatchSpec
-from cosim.config.loading import load_scenario
 from cosim.config.fields import KeyPath
+from cosim.config.loading import load_scenario
 from cosim.config.messages import first_problem, key_path_text, show
 from cosim.config.yaml_io import read_yaml_file
 from cosim.errors import ConfigError

@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from agents.vessel_agent import VESSEL_INPUTS
 from cosim.config.fields import (
     Number,
     PositiveInt,
@@ -24,7 +25,6 @@ from cosim.config.fields import (
     located,
     suggestion,
 )
-from agents.vessel_agent import VESSEL_INPUTS
 from cosim.config.messages import display_path
 from cosim.fmu.build import BUILTIN_MODELS
 

@@ -26,7 +26,6 @@ from cosim.config.fields import (
 )
 
 
-
 class PathSpecBase(StrictModel):
     type: str
 

@@ -7,7 +7,7 @@ import zipfile
 from pathlib import Path
 
 from cosim.errors import FmuError
-from cosim.fmu.build import FMI_VERSIONS, BUILTIN_MODELS, build_fmu
+from cosim.fmu.build import BUILTIN_MODELS, FMI_VERSIONS, build_fmu
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

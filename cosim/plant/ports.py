@@ -10,6 +10,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+
 @dataclass(frozen=True)
 class PortBinding:
     """One canonical port carried by one FMU variable.
