@@ -23,7 +23,7 @@ from agents.records import RecordLayout
 VESSEL_INPUTS: tuple[str, ...] = ("tau_u", "tau_v", "tau_r")
 VESSEL_OUTPUTS: tuple[str, ...] = ("x", "y", "psi", "u_r", "v_r", "r")
 
-PLANT_FIELDS = {name: 1 for name in VESSEL_OUTPUTS} | {"tau": len(VESSEL_INPUTS)}
+PLANT_FIELDS = dict.fromkeys(VESSEL_OUTPUTS, 1) | {"tau": len(VESSEL_INPUTS)}
 
 
 class FloatVector(Protocol):

@@ -50,7 +50,7 @@ def writer_arguments() -> dict:
     return {
         "run_id": "bench", "scenario_name": "bench", "scenario_yaml": "name: bench\n", "seed": 0,
         "vessel_ids": VESSELS, "edges": EDGES, "vessel_fields": FIELDS, "fleet_fields": FLEET_FIELDS,
-        "paths": {vessel_id: 30.0 * circle for vessel_id in VESSELS},
+        "paths": dict.fromkeys(VESSELS, 30.0 * circle),
     }
 
 

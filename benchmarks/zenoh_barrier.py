@@ -12,6 +12,7 @@ two processes: the ratio says how many round trips one barrier tick costs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import multiprocessing
 import queue
 import struct
@@ -38,7 +39,7 @@ def line_edges(n: int) -> list[tuple[int, int]]:
 
 def ring_edges(n: int) -> list[tuple[int, int]]:
     """A line closed into a ring."""
-    return line_edges(n) + [(n - 1, 0), (0, n - 1)]
+    return [*line_edges(n), (n - 1, 0), (0, n - 1)]
 
 
 def _vessel(index: int) -> str:
@@ -122,11 +123,9 @@ def _echo_process(ping: str, pong: str, alive: str, listen: str) -> None:
             if payload == b"":
                 stop.put(True)
 
-        with session.declare_subscriber(ping, echo), session.liveliness().declare_token(alive):
-            try:
-                stop.get(timeout=120)  # the empty ping that ends it, or give up
-            except queue.Empty:
-                pass
+        with session.declare_subscriber(ping, echo), session.liveliness().declare_token(alive), \
+                contextlib.suppress(queue.Empty):
+            stop.get(timeout=120)  # the empty ping that ends it, or give up
 
 
 def ping_pong_rate(rounds: int) -> float:

@@ -141,7 +141,7 @@ sweep:
     assert list(first["status"]) == ["failed", "failed"]
 
     shutil.copyfile(ensure_fmu("vessel3dof", 2), plant)  # the fix: failed cases run again
-    args = _batch_parser().parse_args(argv + ["--cases", "1"])
+    args = _batch_parser().parse_args([*argv, "--cases", "1"])
     assert args.handler(args) == 0
     second = pd.read_parquet(out / "results.parquet")
     assert list(second["status"]) == ["failed", "ok"]
@@ -188,7 +188,7 @@ sweep:
     # A drawn value reaches the scenario with every digit.
     case = load_batch(write_batch(tmp_path, two_axes.replace("SEED", "3"))).cases[2]
     gains = load_scenario(case.scenario_file, case.overrides).controller.gains
-    assert gains.E == case.params["controller.gains.E"] and gains.B == case.params["controller.gains.B"]
+    assert case.params["controller.gains.E"] == gains.E and case.params["controller.gains.B"] == gains.B
 
 
 def test_sweep_blocks_combine_as_a_product_in_order(tmp_path: Path) -> None:

@@ -534,7 +534,7 @@ def test_paper_scenario_is_section_7() -> None:
         spec = scenario.vessels[i - 1]
         assert spec.path.radius == 20.0 + 10.0 * i and spec.path.direction == "ccw"
         assert vessel.initial == (50.0 + 10 * i, 10.0 * (i - 1), math.pi / 2, 0.0, 0.0, 0.0)
-        assert vessel.controller.R == pytest.approx((2 + i) / 3, rel=1e-15)
+        assert pytest.approx((2 + i) / 3, rel=1e-15) == vessel.controller.R
         assert vessel.controller.gamma_dot0 == pytest.approx(vessel.controller.R * 0.4, rel=1e-15)
         c = vessel.controller
         assert (c.K1, c.K2) == ((0.0375,) * 3, (200.0,) * 3)

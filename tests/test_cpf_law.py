@@ -374,8 +374,8 @@ def test_initial_estimates_are_off_by_exactly_the_relative_error():
     ],
 )
 def test_bad_gains_are_config_errors(change, message):
-    gains = dict(K1=(0.0375,) * 3, K2=(200.0,) * 3, Sigma=(1e-3, 1e-3, 0.0),
-                 Gamma=(50.0, 100.0, 100.0, 100.0), e=0.1, b=1.0, d=0.01, v_L=0.4)
+    gains = {"K1": (0.0375,) * 3, "K2": (200.0,) * 3, "Sigma": (1e-3, 1e-3, 0.0),
+                 "Gamma": (50.0, 100.0, 100.0, 100.0), "e": 0.1, "b": 1.0, "d": 0.01, "v_L": 0.4}
     with pytest.raises(ControllerSettingsError) as error:
         CpfGains(**{**gains, **change})
     assert str(error.value) == message

@@ -173,7 +173,7 @@ def test_fleet_xi_spread() -> None:
     evaluate = fleet.packed(where)
     assert evaluate([4.0, 1.5, 0.0, 0.0, 0.0, 0.0, -2.5]) == [6.5]
     assert fleet.packed(where[:1])([0.0, 1.5]) == [0.0]
-    with pytest.raises(ValueError, match="^record field 'xi' has length 3, expected 1$"):
+    with pytest.raises(ValueError, match=r"^record field 'xi' has length 3, expected 1$"):
         fleet.packed([{"xi": slice(2, 5)}])
 
 

@@ -46,7 +46,7 @@ def bounces_seen(plant, h: float, t_end: float, g: float = G) -> tuple[list[floa
     times, speeds, rows = [], [], []
     count = plant.get_variable("bounces")
     t = plant.time
-    for k in range(round(t_end / h)):
+    for _k in range(round(t_end / h)):
         hv = plant.step(t, h, ()).copy()
         t = plant.time
         rows.append((t, *hv))

@@ -77,7 +77,7 @@ def run_reference(vessel: Vessel, x0: np.ndarray, h: float, steps: int, inner: i
     for k in range(steps):
         tau = tau_at(k * h)
         for _ in range(inner):
-            x = rk4(lambda s: vessel.rhs(s, tau), x, h / inner)
+            x = rk4(lambda s, tau=tau: vessel.rhs(s, tau), x, h / inner)
         rows.append(x)
     return np.array(rows)
 
@@ -107,7 +107,7 @@ def test_model_exchange_cvode_matches_dop853(vessel_fmu):
     rows = [np.zeros(6)]
     for k in range(steps):
         tau = tau_at(k * h)
-        sol = solve_ivp(lambda t, s: vessel.rhs(s, tau), (k * h, (k + 1) * h), rows[-1],
+        sol = solve_ivp(lambda t, s, tau=tau: vessel.rhs(s, tau), (k * h, (k + 1) * h), rows[-1],
                         method="DOP853", rtol=1e-12, atol=1e-12)
         rows.append(sol.y[:, -1])
     np.testing.assert_allclose(got, np.array(rows), rtol=0, atol=1e-6)

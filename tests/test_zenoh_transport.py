@@ -341,7 +341,7 @@ def test_drive_releases_the_next_tick_before_handing_the_records_on():
     drive(ScriptedTransport(log), 2, on_records)
     assert log == [("release", 0), ("collect", 0), ("release", 1), ("records", 0), ("collect", 1), ("records", 1)]
     log.clear()
-    with pytest.raises(OSError, match="^disk full$"):
+    with pytest.raises(OSError, match=r"^disk full$"):
         drive(ScriptedTransport(log), 10, on_records)
     assert log[-3:] == [("collect", 2), ("release", 3), ("records", 2)]  # tick 3 was out when 2's log failed
     log.clear()

@@ -154,7 +154,7 @@ def simulate_reference(
             rates[i, 7] += coupling[i]
         return rates.reshape(-1)
 
-    samples = int(round(t_end / sample_period))
+    samples = round(t_end / sample_period)
     t_eval = np.linspace(0.0, samples * sample_period, samples + 1)
     solution = solve_ivp(
         vector_field, (0.0, t_eval[-1]), _pack(setup), method="DOP853",
@@ -173,7 +173,7 @@ def simulate_sampled(
     one RK4 step of eq. 5 with tau held. Sampled every `sample_period` (a multiple of h)."""
     G = _graph_factor(setup)
     adjacent = neighbours(setup.n, setup.edges)
-    ticks, every = int(round(t_end / h)), int(round(sample_period / h))
+    ticks, every = round(t_end / h), round(sample_period / h)
     if ticks % every:
         raise ValueError("t_end must be a whole number of sample periods")
     plant = np.concatenate([setup.eta0, setup.nu_r0], axis=1)

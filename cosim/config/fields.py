@@ -15,12 +15,12 @@ import difflib
 import math
 import re
 from collections.abc import Iterable, Mapping
-from typing import Annotated, Any, Union
+from typing import Annotated, Any
 
 from pydantic import AllowInfNan, BaseModel, BeforeValidator, ConfigDict, Field, Strict, model_validator
 from pydantic_core import PydanticCustomError
 
-KeyPath = tuple[Union[str, int], ...]
+KeyPath = tuple[str | int, ...]
 
 
 def expected(what: str) -> PydanticCustomError:
@@ -118,7 +118,7 @@ def _positive_scalar_or_3(value: object) -> object:
 
 
 #: A diagonal gain: c means c * I3, a list gives the diagonal.
-Diagonal3 = Annotated[Union[Number, tuple[Number, Number, Number]], BeforeValidator(_positive_scalar_or_3)]
+Diagonal3 = Annotated[Number | tuple[Number, Number, Number], BeforeValidator(_positive_scalar_or_3)]
 
 
 def _positive_scalar_or_list(value: object) -> object:
@@ -130,7 +130,7 @@ def _positive_scalar_or_list(value: object) -> object:
 
 
 #: A per-vessel gain: one value for every vessel, or one per vessel (length checked by the fleet).
-PerVessel = Annotated[Union[Number, tuple[Number, ...]], BeforeValidator(_positive_scalar_or_list)]
+PerVessel = Annotated[Number | tuple[Number, ...], BeforeValidator(_positive_scalar_or_list)]
 
 
 def pattern_text(pattern: str, what: str):

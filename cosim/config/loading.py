@@ -88,7 +88,7 @@ def _file_layers(path: Path, label: str, chain: tuple[tuple[Path, str], ...]) ->
         raise ConfigError(f"{label}: empty file, expected a mapping of scenario keys")
     if not isinstance(data, dict):
         raise ConfigError(f"{label}: expected a mapping of scenario keys, got {show(data)}")
-    return _layers(data, label, path.parent, chain + ((path.resolve(), label),), label_is_path=True)
+    return _layers(data, label, path.parent, (*chain, (path.resolve(), label)), label_is_path=True)
 
 
 def _layers(
@@ -122,7 +122,7 @@ def _layers(
         raise ConfigError(f"{label}: extends: cycle {' -> '.join(cycle)}")
     if not base.exists():
         raise ConfigError(f"{label}: extends: file not found: {base_label}")
-    return _file_layers(base, base_label, chain) + [own]
+    return [*_file_layers(base, base_label, chain), own]
 
 
 def _fmu_sections(data: Any) -> Iterator[dict]:
@@ -200,9 +200,7 @@ def _depth(data: Any, loc: KeyPath) -> int:
     """How many steps of `loc` exist in `data`."""
     depth = 0
     for part in loc:
-        if isinstance(data, dict) and part in data:
-            data = data[part]
-        elif isinstance(data, list) and isinstance(part, int) and part < len(data):
+        if (isinstance(data, dict) and part in data) or (isinstance(data, list) and isinstance(part, int) and part < len(data)):
             data = data[part]
         else:
             break

@@ -80,7 +80,7 @@ def describe(error: dict[str, Any]) -> tuple[KeyPath, str]:
     if kind == "cosim_located":
         return loc + tuple(ctx["at"]), ctx["message"]
     if kind == "cosim_unknown_key":
-        return loc + (show(ctx["key"]) if not isinstance(ctx["key"], str) else ctx["key"],), ctx["message"]
+        return (*loc, show(ctx["key"]) if not isinstance(ctx["key"], str) else ctx["key"]), ctx["message"]
     if kind == "missing":
         return loc, "required key is missing"
     if kind == "extra_forbidden":

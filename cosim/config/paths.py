@@ -105,7 +105,7 @@ class SequencePath(PathSpecBase):
     """Segments joined end to start (each must start where and how the previous one ends)."""
 
     type: Literal["sequence"] = "sequence"
-    segments: Annotated[tuple["PathSpec", ...], WrapValidator(_non_empty)]
+    segments: Annotated[tuple[PathSpec, ...], WrapValidator(_non_empty)]
 
     def describe(self) -> str:
         return "sequence of " + ", ".join(segment.type for segment in self.segments)

@@ -61,7 +61,7 @@ def parse_yaml(text: str, label: str, with_line: bool = True) -> Any:
     """Parse YAML text; errors are prefixed with `label` (a file name or a --set option) and,
     for a file, the line of the problem."""
     try:
-        return yaml.load(text, Loader=_ScenarioLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_ScenarioLoader)
     except yaml.YAMLError as error:
         raise ConfigError(f"{label}: {_describe_yaml_error(error, with_line)}") from None
 

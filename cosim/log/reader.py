@@ -224,7 +224,7 @@ def load_run(path: Path | str) -> RunLog:
     """Read a run log; `complete` is False when the file lacked its footer (a killed run)."""
     path = Path(path)
     try:
-        stream = open(path, "rb")
+        stream = open(path, "rb")  # noqa: SIM115 - opened apart from the `with` so the two open errors get their own line
     except FileNotFoundError as error:
         raise CosimError(f"{path}: no such run log") from error
     except OSError as error:

@@ -178,7 +178,7 @@ def _read_model(path: Path) -> ModelDescription:
     except ValidationError as error:
         first = str(error.problems[0]).splitlines()[0] if error.problems else str(error)
         raise FmuError(f"{path}: modelDescription.xml breaks the FMI schema: {first}") from None
-    except Exception as error:  # fmpy's reader fails in its own ways on what the schema allows
+    except Exception as error:  # noqa: BLE001 - fmpy's reader fails in its own ways on what the schema allows
         raise FmuError(f"{path}: cannot read modelDescription.xml: {error}") from None
 
 

@@ -13,10 +13,11 @@ import shutil
 import tempfile
 import weakref
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, ClassVar
 
 import fmpy
 import numpy as np
@@ -102,7 +103,7 @@ class FmiAccess(ABC):
                 modelIdentifier=description.model_identifier,
                 instanceName=instance_name,
             )
-        except Exception as error:
+        except Exception as error:  # noqa: BLE001 - ctypes and fmpy fail in many ways on a bad binary
             self._remove_files()
             raise FmuError(f"{self.path}: cannot load its binary: {error}") from None
         dll = self.fmu.dll
@@ -258,14 +259,14 @@ class FmiAccess(ABC):
             self._release_callbacks()
             self._remove_files()
 
-    def _release_callbacks(self) -> None:
+    def _release_callbacks(self) -> None:  # noqa: B027 - a hook; only FMI 3 has hooks to forget
         """Forget the logger hooks of this instance."""
 
 
 class Fmi2Access(FmiAccess):
     version = 2
-    _classes = {"me": FMU2Model, "cs": FMU2Slave}
-    _me_names = {
+    _classes: ClassVar[dict[str, type]] = {"me": FMU2Model, "cs": FMU2Slave}
+    _me_names: ClassVar[dict[str, str]] = {
         "set_time": "fmi2SetTime",
         "set_states": "fmi2SetContinuousStates",
         "get_states": "fmi2GetContinuousStates",
@@ -305,7 +306,7 @@ class Fmi2Access(FmiAccess):
             self.fmu.instantiate(callbacks=self._callbacks.struct)
         except FMICallException as failure:
             raise self.error(failure.function, failure.status) from None
-        except Exception:
+        except Exception:  # noqa: BLE001 - fmpy raises a bare Exception when instantiate returns NULL
             raise self.error("fmi2Instantiate", 3) from None
         self._instantiated = True
         self.c.value = self.fmu.component
@@ -340,8 +341,8 @@ class Fmi2Access(FmiAccess):
 
 class Fmi3Access(FmiAccess):
     version = 3
-    _classes = {"me": FMU3Model, "cs": FMU3Slave}
-    _me_names = {
+    _classes: ClassVar[dict[str, type]] = {"me": FMU3Model, "cs": FMU3Slave}
+    _me_names: ClassVar[dict[str, str]] = {
         "set_time": "fmi3SetTime",
         "set_states": "fmi3SetContinuousStates",
         "get_states": "fmi3GetContinuousStates",
@@ -387,7 +388,7 @@ class Fmi3Access(FmiAccess):
             self.fmu.instantiate(logMessage=fmi3_logger(self.log))
         except FMICallException as failure:
             raise self.error(failure.function, failure.status) from None
-        except Exception:
+        except Exception:  # noqa: BLE001 - fmpy raises a bare Exception when instantiate returns NULL
             name = "fmi3InstantiateModelExchange" if self.kind == "me" else "fmi3InstantiateCoSimulation"
             raise self.error(name, 3) from None
         self._instantiated = True

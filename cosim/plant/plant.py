@@ -110,7 +110,7 @@ class Plant:
         next call: copy it to keep it.
         """
         now = self._time
-        if t != now and not abs(t - now) <= _TIME_TOLERANCE * max(1.0, abs(now)) or not h > 0.0:
+        if (t != now and not abs(t - now) <= _TIME_TOLERANCE * max(1.0, abs(now))) or not h > 0.0:
             self._bad_step(t, h)
         if len(inputs) != self._input_count:
             self._bad_inputs(inputs)
