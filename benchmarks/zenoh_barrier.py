@@ -20,13 +20,15 @@ import time
 from collections.abc import Mapping, Sequence
 
 import zenoh
-from process_cpu import TickMeter
 
 from cosim.local_agents import free_loopback_ports
 from cosim.transport.keys import RunKeys
+from cosim.transport.lockstep import drive
 from cosim.transport.zenoh_agent import run_agent
-from cosim.transport.zenoh_orchestrator import run_orchestrator
+from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
 from cosim.transport.zenoh_session import ZenohSettings, open_session
+
+from process_cpu import TickMeter
 
 _WORD = struct.Struct("<q")
 Edges = Sequence[tuple[int, int]]
@@ -98,11 +100,10 @@ def bare_barrier(n_agents: int, topology_edges: Edges, ticks: int, *, zenoh_mode
     try:
         for process in processes:
             process.start()
-        run_orchestrator(
-            vessels, RunKeys("cosim", run_id), ZenohSettings(mode="peer" if zenoh_mode == "peer" else "router",
-                                                           listen=[router]),
-            ticks=ticks, on_records=meter, start_timeout=60.0,
-        )
+        settings = ZenohSettings(mode="peer" if zenoh_mode == "peer" else "router", listen=[router])
+        with ZenohOrchestrator(vessels, RunKeys("cosim", run_id), settings, start_timeout=60.0) as orchestrator:
+            orchestrator.start()
+            drive(orchestrator, ticks, meter)
     finally:
         for process in processes:
             process.join(timeout=10)

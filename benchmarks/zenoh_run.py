@@ -21,12 +21,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from process_cpu import TickMeter
 from zenoh_barrier import bare_barrier
 
 from cosim.config.loading import load_scenario
 from cosim.locations import CONFIGS
 from cosim.run import run_scenario
+
+from process_cpu import TickMeter
 
 
 def co_simulation(config: Path, ticks: int, folder: Path) -> tuple[TickMeter, list[tuple[int, int]]]:

@@ -446,7 +446,8 @@ def test_killed_agent_is_named_at_once_and_the_others_exit(processes):
             agents["v2"].send_signal(signal.SIGKILL)
             killed_at.append(time.monotonic())
 
-    with pytest.raises(RunFault, match=r"^agent v2 died at tick (5|6) \(liveliness lost\)$"):
+    # Tick 6 was out when v2 was killed: its record of 6 may have left before it died, not that of 7.
+    with pytest.raises(RunFault, match=r"^agent v2 died at tick (6|7) \(liveliness lost\)$"):
         orchestrate_zenoh(LINE.vessels, RunKeys("cosim", "kill"), ZenohSettings(listen=[endpoint(port)]), 5000,
                           on_tick)
     assert time.monotonic() - killed_at[0] < 3.0
