@@ -6,6 +6,14 @@ import struct
 from collections.abc import Mapping, Sequence
 
 
+def scalar_position(where: Mapping[str, slice], name: str) -> int:
+    """Where scalar field `name` lies in a flat tick of records (`where`: field -> slice)."""
+    place = where[name]
+    if place.stop - place.start != 1:
+        raise ValueError(f"record field {name!r} has length {place.stop - place.start}, expected 1")
+    return place.start
+
+
 class RecordLayout:
     """Field name -> length, in a fixed order; a record is the concatenation as little-endian float64."""
 

@@ -8,6 +8,7 @@ from operator import itemgetter, mul, truediv
 import numpy as np
 
 from agents.graph import Edge, laplacian, laplacian_factor
+from agents.records import scalar_position
 
 
 class CpfFleet:
@@ -23,7 +24,7 @@ class CpfFleet:
         """theta = G^T xi and V_c = sum d_i/e_i V3_i + 1/2 theta'theta + 1/2 zeta'E^-1 zeta from
         one tick's flat values (vessel i's field f at `values[where[i][f]]`), in plain floats:
         it runs every tick on the orchestrator's critical path."""
-        xi_of, zeta_of, V3_of = (_getter([_scalar_at(w, name) for w in where]) for name in ("xi", "zeta", "V3"))
+        xi_of, zeta_of, V3_of = (_getter([scalar_position(w, name) for w in where]) for name in ("xi", "zeta", "V3"))
         G_T = self.G.T
         e = self.e
         weights = [d_i / e_i for d_i, e_i in zip(self.d, e)]
@@ -36,13 +37,6 @@ class CpfFleet:
             return [*theta, path_following + 0.5 * sum(map(mul, theta, theta)) + 0.5 * speed]
 
         return evaluate
-
-
-def _scalar_at(where: Mapping[str, slice], name: str) -> int:
-    place = where[name]
-    if place.stop - place.start != 1:
-        raise ValueError(f"record field {name!r} has length {place.stop - place.start}, expected 1")
-    return place.start
 
 
 def _getter(positions: Sequence[int]) -> Callable[[Sequence[float]], tuple[float, ...]]:

@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from typing import ClassVar
 
+from agents.records import scalar_position
+
 
 class LosFleet:
     """xi_spread = max_i xi_i - min_i xi_i. Needs neither the vessels' settings nor the graph,
@@ -18,17 +20,10 @@ class LosFleet:
 
     def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
         """xi_spread from one tick's flat values (see FleetEvaluator.packed)."""
-        positions = [_scalar_at(w, "xi") for w in where]
+        positions = [scalar_position(w, "xi") for w in where]
 
         def evaluate(values: Sequence[float]) -> list[float]:
             xi = [values[position] for position in positions]
             return [max(xi) - min(xi)]
 
         return evaluate
-
-
-def _scalar_at(where: Mapping[str, slice], name: str) -> int:
-    place = where[name]
-    if place.stop - place.start != 1:
-        raise ValueError(f"record field {name!r} has length {place.stop - place.start}, expected 1")
-    return place.start
