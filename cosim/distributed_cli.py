@@ -51,6 +51,7 @@ def agent_verb(args: argparse.Namespace) -> int:
             agent, settings.run_keys(args.run_id), settings,
             start_timeout=scenario.transport.start_timeout,
             tick_timeout=max(30.0, 3 * scenario.transport.deadline),
+            ticks=scenario.steps + 1,
         )
     finally:
         agent.close()

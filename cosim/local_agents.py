@@ -8,6 +8,7 @@ to say so, not after the start-up timeout. Every process is ended when the block
 
 from __future__ import annotations
 
+import signal
 import socket
 import subprocess
 import sys
@@ -26,6 +27,9 @@ from cosim.transport.zenoh_session import ZenohSettings
 LOOPBACK = "127.0.0.1"
 # After the orchestrator has finished, how long its agents get to leave before being killed.
 AGENT_EXIT_GRACE = 10.0
+# After a fault (the orchestrator has sent stop), how long the others get to leave and clean up
+# (their unpacked FMUs) before the ones still there, the culprits among them, are killed.
+FAULT_EXIT_GRACE = 3.0
 
 
 def free_loopback_ports(count: int) -> list[int]:
@@ -73,6 +77,8 @@ def agent_process_argv(scenario_file: Path, vessel_id: str, run_id: str, listen:
 def _last_words(vessel_id: str, returncode: int, log: Path) -> str:
     lines = log.read_text(errors="replace").strip().splitlines()
     said = lines[-1] if lines else "no output"
+    if returncode < 0:
+        return f"agent {vessel_id} was killed by signal {-returncode} ({signal.Signals(-returncode).name}): {said}"
     return f"agent {vessel_id} exited with {returncode}: {said}"
 
 
@@ -95,7 +101,7 @@ def local_agents(scenario: Scenario, run_id: str, mailbox: Mailbox, orchestrator
     """One agent process per vessel for the block, connecting to the orchestrator's endpoint.
 
     On a clean exit the agents get `AGENT_EXIT_GRACE` seconds to leave and any that failed is
-    reported; on a fault they are ended at once.
+    reported; on a fault they get `FAULT_EXIT_GRACE` seconds, then what is left is killed.
     """
     vessel_ids = [v.id for v in scenario.vessels]
     ports = free_loopback_ports(len(vessel_ids))
@@ -120,10 +126,7 @@ def local_agents(scenario: Scenario, run_id: str, mailbox: Mailbox, orchestrator
                 raise RunFault("; ".join(failed))
         finally:
             done.set()
-            for process in processes:
-                if process.poll() is None:
-                    process.kill()
-                    process.wait()
+            _end(processes, FAULT_EXIT_GRACE)
 
 
 def _end(processes: Sequence[subprocess.Popen], grace: float) -> None:

@@ -184,7 +184,7 @@ def test_killed_agent_is_named_and_the_run_ends_cleanly(paper_run: RunLog, tmp_p
     last_line = errors.strip().splitlines()[-1]
     # Two watchers race to tell: Zenoh's liveliness, and the run's wait on its agent process.
     assert re.fullmatch(
-        r"cosim: error: agent v2 (died at tick \d+ \(liveliness lost\)|exited with -9: no output \(at tick \d+\))",
+        r"cosim: error: agent v2 (died at tick \d+ \(liveliness lost\)|was killed by signal 9 \(SIGKILL\): no output \(at tick \d+\))",
         last_line,
     ), errors
     assert "Traceback" not in errors

@@ -386,18 +386,30 @@ def test_every_transport_calls_each_agent_in_lockstep_order_with_the_same_record
     assert calls == dict.fromkeys(FOUR.vessels, expected)  # `drive` ends on the last step
 
     (port,) = free_loopback_ports(1)
-    agents = start_agents(processes, FOUR, "order", mode="peer", router_port=port, traces=tmp_path)
+    # Told the run's length (as `cosim agent` is), an agent over Zenoh gets exactly these calls.
+    (tmp_path / "known").mkdir()
+    (tmp_path / "unknown").mkdir()
+    agents = start_agents(processes, FOUR, "order", mode="peer", router_port=port, traces=tmp_path / "known",
+                          run_ticks=str(ticks))
     over_zenoh = orchestrate(FOUR, "order", ZenohSettings(listen=[endpoint(port)]), ticks=ticks)
     for vessel, process in agents.items():
         assert wait_exit(process, timeout=10) == (0, ""), vessel
     assert over_zenoh == in_process  # bit-identical records
     assert_matches_references(FOUR, over_zenoh, ticks)
     for vessel in FOUR.vessels:
-        trace = read_trace(tmp_path / f"{vessel}.json")
+        assert read_trace(tmp_path / "known" / f"{vessel}.json") == expected, vessel
+
+    # Not told, it finishes tick ticks-1 (advance, message ticks) as soon as its record is out, and
+    # may step tick `ticks` (computed ahead of its clock) before the stop arrives; nothing of that
+    # reaches a record.
+    (port,) = free_loopback_ports(1)
+    agents = start_agents(processes, FOUR, "order2", mode="peer", router_port=port, traces=tmp_path / "unknown")
+    assert orchestrate(FOUR, "order2", ZenohSettings(listen=[endpoint(port)]), ticks=ticks) == in_process
+    for vessel, process in agents.items():
+        assert wait_exit(process, timeout=10) == (0, ""), vessel
+    for vessel in FOUR.vessels:
+        trace = read_trace(tmp_path / "unknown" / f"{vessel}.json")
         assert trace[:len(expected)] == expected, vessel
-        # An agent over Zenoh does not know the last tick: it finishes tick ticks-1 (advance,
-        # message ticks) as soon as its record is out, and may step tick `ticks` (computed ahead
-        # of its clock) before the stop arrives. Nothing of that reaches a record.
         assert trace[len(expected):] in (
             [("advance", ticks - 1), ("message", ticks)],
             [("advance", ticks - 1), ("message", ticks), ("step", ticks)],

@@ -188,7 +188,8 @@ def _run_agent(args: argparse.Namespace) -> int:
     keys = RunKeys(args.prefix, args.run_id)
     agent = consensus.agent(args.vessel)
     try:
-        run_agent(agent, keys, _settings(args), start_timeout=args.start_timeout, tick_timeout=args.tick_timeout)
+        run_agent(agent, keys, _settings(args), start_timeout=args.start_timeout, tick_timeout=args.tick_timeout,
+                  ticks=args.run_ticks)
     finally:
         if args.trace:
             Path(args.trace).write_text(json.dumps(agent.calls))
@@ -285,6 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--vessel", help="agent: which vessel")
     parser.add_argument("--tick-timeout", type=float, default=20.0, help="agent: wait for a clock tick")
     parser.add_argument("--trace", help="agent: JSON file of the calls it got, written when it ends")
+    parser.add_argument("--run-ticks", type=int, help="agent: the run's length, if it is to know it")
     parser.add_argument("--ticks", type=int, default=10, help="orchestrator: ticks to run")
     parser.add_argument("--deadline", type=float, default=10.0, help="orchestrator: wait for a record")
     parser.add_argument("--out", help="orchestrator: JSON file of the records (hex) per tick")

@@ -55,8 +55,13 @@ def run_agent(
     *,
     start_timeout: float = 30.0,
     tick_timeout: float = 30.0,
+    ticks: int | None = None,
 ) -> int:
     """Step `agent` on the orchestrator's clock until stop; return the number of ticks stepped.
+
+    With `ticks` (the run's length) the agent's calls are exactly the in-process ones: after the
+    last tick's record it only waits for stop. Without, it computes each next tick ahead of its
+    clock until told to stop (for agents that do not know the run's length).
 
     Raises RunFault if start-up does not complete within `start_timeout`, if the orchestrator
     disappears, if no clock or neighbour message arrives within `tick_timeout`, or if the
@@ -78,7 +83,7 @@ def run_agent(
         loop = _AgentLoop(agent, keys, mailbox, edges, record)
         declared.enter_context(session.declare_queryable(status_key(keys, me), loop.answer_status))
         declared.enter_context(session.liveliness().declare_token(keys.agent_alive(me)))
-        return loop.run(start_timeout, tick_timeout)
+        return loop.run(start_timeout, tick_timeout, ticks)
 
 
 class _AgentLoop:
@@ -105,21 +110,23 @@ class _AgentLoop:
     def answer_status(self, query: zenoh.Query) -> None:
         query.reply(status_key(self.keys, self.me), self.status.to_bytes())
 
-    def run(self, start_timeout: float, tick_timeout: float) -> int:
+    def run(self, start_timeout: float, tick_timeout: float, ticks: int | None) -> int:
         try:
             self._await_start(start_timeout)
             self.record.put(frames.pack(READY_TICK))
             self._await_clock(0, start_timeout)
             self._send(self.cycle.first_message())
-            while True:
+            while ticks is None or self.tick < ticks:
                 record = self._compute(self.tick, tick_timeout)
                 # Lockstep: a tick's record leaves only on that tick's clock. Computing it first
                 # (the neighbours' messages are usually in before the clock) keeps the step's
                 # arithmetic off the clock's critical path; the result is the same either way.
                 self._await_clock(self.tick, tick_timeout)
                 self.record.put(frames.pack(self.tick, record))
-                self._send(self.cycle.finish(self.tick))
+                if ticks is None or self.tick + 1 < ticks:
+                    self._send(self.cycle.finish(self.tick))
                 self.tick += 1
+            self._await_stop(tick_timeout)
         except _Stopped as stop:
             if stop.reason == COMPLETED:
                 return self.tick
@@ -138,6 +145,14 @@ class _AgentLoop:
                 raise RunFault(
                     f"agent {self.me}: start-up timed out after {timeout} s: no liveliness from {', '.join(absent)}"
                 )
+
+    def _await_stop(self, timeout: float) -> None:
+        """After the last tick: nothing more to compute; the orchestrator's stop ends the run."""
+        self.status = AgentStatus(self.tick, Phase.CLOCK)
+        deadline = time.monotonic() + timeout
+        while self._handle_next(deadline):
+            pass
+        raise RunFault(f"agent {self.me}: no stop from the orchestrator within {timeout} s after the last tick")
 
     def _await_clock(self, tick: int, timeout: float) -> None:
         self.status = AgentStatus(tick, Phase.CLOCK)
