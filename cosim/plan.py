@@ -103,7 +103,7 @@ def make_plan(scenario: Scenario) -> RunPlan:
     settings = []
     for index, vessel in enumerate(scenario.vessels):
         fmu = resolve_fmu(vessel.fmu, scenario.current.u_c, scenario.current.v_c)
-        controller = scenario.controller.vessel_settings(scenario, index, plant_parameters(fmu))
+        controller = scenario.controller_of(index).vessel_settings(scenario, index, plant_parameters(fmu))
         neighbours = tuple(ids[j] for j in sorted({j for a, b in edges for j in (a, b) if index in (a, b) and j != index}))
         settings.append(controller)
         vessels.append(

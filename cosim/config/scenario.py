@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from agents.errors import ControllerSettingsError
 from agents.graph import topology_edges
@@ -39,6 +40,7 @@ from cosim.config.merge import deep_merge
 from cosim.config.paths import PathSpec, build_path
 from cosim.config.yaml_io import dump_yaml
 from cosim.controllers.registry import ControllerField, default_controller
+from cosim.controllers.spec import ControllerSpec
 from cosim.transport.keys import FORBIDDEN_KEY_CHARS
 
 #: Relative tolerance on duration / step being a whole number of steps.
@@ -120,6 +122,40 @@ class InitialEstimates(StrictModel):
     phi_hat: fixed_list(4, "a list of 4 numbers (X_uu, Y_uv, Y_ur, N_rr)")
 
 
+def _plain(value: Any) -> Any:
+    """A copy of YAML-like data sharing nothing with `value`: mappings as dicts, sequences as lists."""
+    if isinstance(value, Mapping):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    return value
+
+
+def _controller_override(value: object) -> object:
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise expected("a mapping of this vessel's own controller settings (laid over the controller section)")
+    return _plain(value)
+
+
+def _as_validated(section: ControllerSpec, override: Mapping[str, Any]) -> dict[str, Any]:
+    """The keys `override` states, with the values `section` (validated with it) has for them:
+    numbers as the floats they became, so equal settings are written alike."""
+
+    def pick(full: Any, given: Any) -> Any:
+        if isinstance(full, Mapping) and isinstance(given, Mapping):
+            return {key: pick(full[key], value) for key, value in given.items()}
+        return full
+
+    return pick(section.model_dump(mode="json"), override)
+
+
+#: A vessel's own controller settings: a partial `controller` section, laid over the scenario's
+#: by the merge rule and validated as a whole by `Scenario` (it alone knows the fleet's type).
+VesselController = Annotated[dict[Any, Any] | None, BeforeValidator(_controller_override)]
+
+
 class VesselSettings(StrictModel):
     """What a vessel entry may state besides its id and path, hence what fleet_defaults may."""
 
@@ -128,6 +164,7 @@ class VesselSettings(StrictModel):
     initial_controller: InitialController = Field(default_factory=InitialController)
     initial_estimates: InitialEstimates | None = None
     fmu: FmuSpec = Field(default_factory=FmuSpec)
+    controller: VesselController = None
 
 
 class VesselIdentity(StrictModel):
@@ -283,7 +320,22 @@ class Scenario(StrictModel):
             except ControllerSettingsError as error:
                 raise located(str(error), ("vessels", index, "path")) from None
         self.controller.check_fleet(self)
+        self._check_vessel_controllers()
         return self
+
+    def _check_vessel_controllers(self) -> None:
+        """Every vessel's own controller mapping, laid over the controller section, is valid
+        (fleet_defaults' first, so that a problem there is named there)."""
+        sections = [(("fleet_defaults", "controller"), self.fleet_defaults.controller)]
+        sections += [(("vessels", index, "controller"), v.controller) for index, v in enumerate(self.vessels)]
+        for at, override in sections:
+            if override is None:
+                continue
+            try:
+                self.controller.for_vessel(override)
+            except PydanticCustomError as error:
+                context = error.context or {}
+                raise located(str(context.get("message", error)), (*at, *context.get("at", ()))) from None
 
     def _check_graph(self, ids: list[str]) -> None:
         if self.graph.edges is None:
@@ -320,6 +372,12 @@ class Scenario(StrictModel):
         pairs = ((index[a], index[b]) for a, b in self.graph.edges)
         return [(min(i, j), max(i, j)) for i, j in pairs]
 
+    def controller_of(self, index: int) -> ControllerSpec:
+        """The controller section of vessel `index`: the scenario's, with the vessel's own
+        `controller` mapping (fleet_defaults' included) laid over it."""
+        override = self.vessels[index].controller
+        return self.controller if override is None else self.controller.for_vessel(override)
+
     def log_path(self, run_id: str) -> Path:
         return self.log.format(self.name, run_id, self.seed)
 
@@ -328,6 +386,18 @@ class Scenario(StrictModel):
         `load_scenario` reads back to an equal Scenario: a log carries it to reproduce its run."""
         data = self.model_dump(mode="json")
         data["graph"] = {key: value for key, value in data["graph"].items() if value is not None}
+        defaults = self.fleet_defaults.controller
+        if defaults is None:
+            # no vessel has settings of its own unless it says so: leave the key out, so that the
+            # resolved scenario (and the case id hashed from it) stays what it was before the key
+            for section in (data["fleet_defaults"], *data["vessels"]):
+                if section["controller"] is None:
+                    del section["controller"]
+        else:
+            data["fleet_defaults"]["controller"] = _as_validated(self.controller.for_vessel(defaults), defaults)
+        for index, vessel in enumerate(self.vessels):
+            if vessel.controller is not None:
+                data["vessels"][index]["controller"] = _as_validated(self.controller_of(index), vessel.controller)
         header = (
             f"# Scenario {self.name!r}, fully resolved: extends, overrides and every default\n"
             "# applied. FMU file paths are absolute.\n"

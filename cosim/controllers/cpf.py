@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import BeforeValidator, Field
@@ -33,12 +33,16 @@ from cosim.config.fields import (
     is_number,
     located,
 )
+from cosim.config.messages import show
 from cosim.controllers.spec import ControllerSpec, SummaryTable
 from cosim.errors import ConfigError
 
 if TYPE_CHECKING:
     from cosim.config.scenario import Scenario
     from cosim.log.reader import RunLog
+
+# The cooperation gains given per vessel: one number for all, or a list of one per vessel.
+PER_VESSEL_GAINS = ("E", "B", "D")
 
 # The plant parameters phi_u = (X_|u|u, Y_uv, Y_ur, N_|r|r) are read by these names.
 PHI_U_PARAMETERS = ("X_uu", "Y_uv", "Y_ur", "N_rr")
@@ -123,9 +127,26 @@ class CpfSpec(ControllerSpec):
     model: NominalModelSpec = Field(default_factory=NominalModelSpec)
     initial_estimates: EstimateDraw = Field(default_factory=EstimateDraw)
 
+    FLEET_WIDE: ClassVar[Mapping[str, str]] = {
+        "v_L": "the leader's reference speed, the same for every vessel (their xi all follow it)",
+    }
+
+    def check_vessel_override(self, override: Mapping[str, Any]) -> None:
+        gains = override.get("gains")
+        if not isinstance(gains, Mapping):
+            return
+        for name in PER_VESSEL_GAINS:
+            value = gains.get(name)
+            if isinstance(value, (list, tuple)):
+                raise located(
+                    f"expected a positive number (this vessel's own {name.lower()}_i; a list of one per "
+                    f"vessel belongs in controller.gains.{name}), got {show(value)}",
+                    ("gains", name),
+                )
+
     def check_fleet(self, scenario: Scenario) -> None:
         count = len(scenario.vessels)
-        for name in ("E", "B", "D"):
+        for name in PER_VESSEL_GAINS:
             value = getattr(self.gains, name)
             if isinstance(value, tuple) and len(value) != count:
                 raise located(
