@@ -34,6 +34,7 @@ from cosim.config.fields import (
     located,
 )
 from cosim.config.messages import show
+from cosim.controllers.measures import effort, run_extent, time_to_converge
 from cosim.controllers.spec import ControllerSpec, SummaryTable
 from cosim.errors import ConfigError
 
@@ -209,14 +210,6 @@ def fleet(settings: Sequence[CpfVesselSettings], edges: Sequence[Edge]) -> CpfFl
     return CpfFleet(len(settings), edges, [s.d for s in settings], [s.e for s in settings])
 
 
-def time_to_converge(t: np.ndarray, within: np.ndarray) -> float:
-    """First time from which `within` stays true to the end of the run (nan if never)."""
-    if within.size == 0 or not within[-1]:
-        return math.nan
-    outside = np.flatnonzero(~within)
-    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
-
-
 def metrics(log: RunLog, settings: Sequence[CpfVesselSettings] | None) -> dict[str, float]:
     """Final and peak errors, convergence time, effort and estimates: what Theorem 1 promises.
 
@@ -224,20 +217,18 @@ def metrics(log: RunLog, settings: Sequence[CpfVesselSettings] | None) -> dict[s
     parameters as the relative error |phi_hat - phi_u| / |phi_u|.
     """
     t = log.t
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    result: dict[str, float] = {"ticks": float(t.size), "duration": float(t[-1] - t[0]) if t.size else 0.0}
+    result = run_extent(log)
     truths = [None] * len(log.vessel_ids) if settings is None else [s.truth for s in settings]
     within = np.ones(t.size, dtype=bool)
     for vessel_id, truth in zip(log.vessel_ids, truths):
         fields = log.vessels[vessel_id]
         z1 = np.linalg.norm(fields["z1"], axis=1)
         zeta = np.abs(fields["zeta"])
-        tau = fields["tau"]
         within &= (z1 < Z1_TOLERANCE) & (zeta < ZETA_TOLERANCE)
         result[f"{vessel_id}.z1_final"] = float(z1[-1])
         result[f"{vessel_id}.z1_peak"] = float(z1.max())
         result[f"{vessel_id}.zeta_final"] = float(fields["zeta"][-1])
-        result[f"{vessel_id}.effort"] = float(np.sum(tau**2) * dt)
+        result[f"{vessel_id}.effort"] = effort(log, vessel_id)
         nu_c_hat = fields["nu_c_hat"][-1]
         result[f"{vessel_id}.u_c_hat"] = float(nu_c_hat[0])
         result[f"{vessel_id}.v_c_hat"] = float(nu_c_hat[1])

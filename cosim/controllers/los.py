@@ -19,6 +19,7 @@ from agents.graph import Edge
 from agents.los.fleet import LosFleet
 from agents.los.law import LosSettings
 from cosim.config.fields import NonNegativeNumber, PositiveNumber
+from cosim.controllers.measures import effort, run_extent, time_to_converge
 from cosim.controllers.spec import ControllerSpec, SummaryTable
 
 if TYPE_CHECKING:
@@ -62,19 +63,11 @@ def path_speed(settings: LosSettings) -> float:
     return settings.u_d
 
 
-def _settled_from(t: np.ndarray, within: np.ndarray) -> float:
-    if within.size == 0 or not within[-1]:
-        return math.nan
-    outside = np.flatnonzero(~within)
-    return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
-
-
 def metrics(log: RunLog, settings: Sequence[LosSettings] | None) -> dict[str, float]:
     """Cross-track and speed errors per vessel, the fleet's spread along the formation, and the
     time from which every vessel stays on its path at its speed."""
     t = log.t
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    result: dict[str, float] = {"ticks": float(t.size), "duration": float(t[-1] - t[0]) if t.size else 0.0}
+    result = run_extent(log)
     within = np.ones(t.size, dtype=bool)
     for vessel_id in log.vessel_ids:
         fields = log.vessels[vessel_id]
@@ -84,7 +77,7 @@ def metrics(log: RunLog, settings: Sequence[LosSettings] | None) -> dict[str, fl
         result[f"{vessel_id}.cross_track_final"] = float(cross[-1])
         result[f"{vessel_id}.cross_track_peak"] = float(cross.max())
         result[f"{vessel_id}.speed_error_final"] = float(fields["u_err"][-1])
-        result[f"{vessel_id}.effort"] = float(np.sum(fields["tau"] ** 2) * dt)
+        result[f"{vessel_id}.effort"] = effort(log, vessel_id)
     spread = log.fleet["xi_spread"].reshape(-1)
     ids = log.vessel_ids
     result["cross_track_final_max"] = max(result[f"{v}.cross_track_final"] for v in ids)
@@ -92,7 +85,7 @@ def metrics(log: RunLog, settings: Sequence[LosSettings] | None) -> dict[str, fl
     result["xi_spread_final"] = float(spread[-1])
     result["xi_spread_peak"] = float(spread.max())
     result["effort_total"] = sum(result[f"{v}.effort"] for v in ids)
-    result["time_to_converge"] = _settled_from(t, within)
+    result["time_to_converge"] = time_to_converge(t, within)
     return result
 
 
