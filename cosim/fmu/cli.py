@@ -28,6 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     validate.add_argument("file", type=Path, metavar="FILE.fmu")
     validate.set_defaults(handler=_validate)
 
+    _register_simulate(verbs)
+
 
 def _build(args: argparse.Namespace) -> int:
     models = BUILTIN_MODELS if args.model == "all" else (args.model,)
@@ -42,10 +44,13 @@ def _read_model_description(file: Path):
     """fmpy's view of the file, or a one-line FmuError saying why there is none."""
     from fmpy import read_model_description  # lazy: 0.13 s of every other verb's start-up
 
+    from cosim.plant.description import check_value_references  # lazy: imports fmpy, as above
+
     if not file.is_file():
         raise FmuError(f"{file}: no such file")
     if not zipfile.is_zipfile(file):
         raise FmuError(f"{file}: not an FMU (expected a zip archive containing modelDescription.xml)")
+    check_value_references(file)  # fmpy's reader would fail on int(None), naming nothing
     try:
         return read_model_description(str(file), validate=False)
     except Exception as error:  # fmpy raises bare Exceptions for malformed archives and XML
@@ -95,8 +100,9 @@ def _inspect(args: argparse.Namespace) -> int:
 def _validate(args: argparse.Namespace) -> int:
     from fmpy.validation import validate_fmu  # lazy: 0.13 s of every other verb's start-up
 
-    _read_model_description(args.file)  # a file that is no FMU at all is a user error, not a finding
+    md = _read_model_description(args.file)  # a file that is no FMU at all is a user error, not a finding
     problems = validate_fmu(str(args.file))
+    problems += _run_problems(args.file, md, problems)
     if not problems:
         print(f"{args.file}: no problems found")
         return 0
@@ -104,3 +110,57 @@ def _validate(args: argparse.Namespace) -> int:
     for problem in problems:
         print(f"  - {problem}")
     return 1
+
+
+def _register_simulate(verbs: argparse._SubParsersAction) -> None:
+    simulate = verbs.add_parser(
+        "simulate",
+        help="run one FMU alone through the plant layer and print or write its outputs",
+        description="Run one FMU alone, as its plant runs in a scenario, with its own variable names: "
+        "inputs and parameters held at their start values or at --set values, one row of time and every "
+        "output variable per step (t = start included).",
+    )
+    simulate.add_argument("file", type=Path, metavar="FILE.fmu")
+    simulate.add_argument("--stop", type=float, metavar="T",
+                          help="stop time in s (default: the FMU's DefaultExperiment stopTime, else 1)")
+    simulate.add_argument("--step", type=float, metavar="H",
+                          help="output and macro step in s (default: the DefaultExperiment stepSize, else stop/500)")
+    simulate.add_argument("--method", choices=("rk4", "cvode", "cs"),
+                          help="rk4 or cvode: model exchange integrated here; cs: co-simulation doStep "
+                          "(default: rk4 if the FMU has model exchange, else cs)")
+    simulate.add_argument("--rtol", type=float, metavar="TOL",
+                          help="CVode's relative tolerance (default: the DefaultExperiment tolerance, else 1e-8)")
+    simulate.add_argument("--set", dest="settings", action="append", default=[], metavar="NAME=VALUE",
+                          help="a parameter, input or start value by the FMU's variable name (repeatable)")
+    simulate.add_argument("--out", type=Path, metavar="FILE.csv",
+                          help="write every row as CSV (default: print a short table)")
+    simulate.set_defaults(handler=_simulate)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from cosim.fmu import simulate  # lazy: the plant layer and fmpy, 0.13 s of every other verb's start-up
+
+    _read_model_description(args.file)  # a file that is no FMU at all says so as inspect and validate do
+    result = simulate.simulate(
+        args.file, stop=args.stop, step=args.step, method=args.method,
+        settings=simulate.parse_settings(args.settings), rtol=args.rtol,
+    )
+    if args.out is None:
+        print(simulate.table(result))
+        return 0
+    try:
+        with open(args.out, "w", newline="") as out:
+            simulate.write_csv(result, out)
+    except OSError as error:
+        raise FmuError(f"{args.out}: cannot write the results: {error.strerror or error}") from None
+    print(f"{args.out}: {len(result.rows)} rows of {', '.join(result.columns)}")
+    return 0
+
+
+def _run_problems(file: Path, md, found: list) -> list[str]:
+    """Why the project cannot run the FMU here, if it cannot: described, loaded and instantiated
+    once through the plant layer for each interface it offers (what fmpy ``found`` not repeated)."""
+    from cosim.fmu.runnable import run_problems  # lazy: the plant layer, only when an FMU is validated
+
+    offered = [kind for kind, part in (("me", md.modelExchange), ("cs", md.coSimulation)) if part]
+    return run_problems(file, offered, found)
