@@ -1,10 +1,15 @@
-"""Cost of one vessel macro step (model exchange, RK4, h = 0.1 s, 1 sub-step) against the cost
-of the bare FMI calls that step makes: the same ctypes functions with the same arguments, as
-many times, in the same order, and no arithmetic. Both are timed in the same run, interleaved
-in rounds so that load from other processes hits both alike; the medians and their ratio are
-printed. Goal: ratio <= 2.
+"""Cost of one vessel macro step (h = 0.1 s) against the cost of the bare FMI calls that step
+makes: the same ctypes functions with the same arguments, as many times, in the same order,
+and no arithmetic. Model exchange (RK4, 1 sub-step): setReal(inputs), the sub-step's calls
+(rk4_kernel.py), getReal(outputs); co-simulation: setReal, doStep, getReal (the FMU's own RK4
+inside doStep is in both). Both are timed in the same run, interleaved in rounds so that load
+from other processes hits both alike; the medians and their ratio are printed. Goal: ratio <= 2.
 
-    python benchmarks/plant_step.py [--fmi 2|3] [--rounds 31] [--steps 2000]
+FMI 1.0 has one FMU per interface (vessel3dof-fmi1me.fmu, vessel3dof-fmi1cs.fmu); its exported
+functions carry the model identifier, and model exchange always needs completedIntegratorStep.
+
+    python benchmarks/plant_step.py [--fmi 1|2|3] [--interface me|cs] [--rounds 31] [--steps 2000]
+    python benchmarks/plant_step.py --all      # every FMI version and interface, one line each
 """
 
 from __future__ import annotations
@@ -23,9 +28,8 @@ H = 0.1
 TAU = (250.0, 30.0, 12.0)
 
 
-def bare_calls(plant: Plant) -> Callable[[], None]:
-    """One macro step's FMI calls without the plant: setReal(inputs), the RK4 sub-step's calls
-    (rk4_kernel.py), getReal(outputs)."""
+def bare_me_calls(plant: Plant) -> tuple[Callable[[], None], int]:
+    """One model-exchange macro step's FMI calls without the plant, and how many they are."""
     access = plant._access  # the benchmark needs the very functions and buffers the plant uses
     raw, c = access.raw, access.c
     get_d, set_t, set_x, completed = raw.get_derivatives, raw.set_time, raw.set_states, raw.completed_step
@@ -50,7 +54,33 @@ def bare_calls(plant: Plant) -> Callable[[], None]:
             completed(c, *completed_args)
         get_real(*output_args)
 
-    return calls
+    return calls, 12 + int(needs_completed)
+
+
+def bare_cs_calls(plant: Plant) -> tuple[Callable[[], None], int]:
+    """One co-simulation macro step's FMI calls without the plant: setReal, doStep, getReal.
+    The communication point must move on (the FMU checks it), so it is set per call."""
+    access = plant._access
+    c, tm, step, do_step = access.c, access.time, access._step_size, access._do_step
+    if plant.fmi_version == 1:  # newStep
+        rest: tuple = (access._new_step,)
+    elif plant.fmi_version == 2:  # noSetFMUStatePriorToCurrentPoint
+        rest = (access.no_set_prior,)
+    else:  # FMI 3: noSetFMUStatePriorToCurrentPoint and four outputs
+        rest = (access.no_set_prior, *access._step_outputs)
+    set_real, get_real = access.set_real_raw, access.get_real_raw
+    input_args, output_args = plant._in.block.args, plant._out.block.args
+    tick = [round(plant.time / H)]
+    step.value = H
+
+    def calls() -> None:
+        set_real(*input_args)
+        tm.value = tick[0] * H
+        tick[0] += 1
+        do_step(c, tm, step, *rest)
+        get_real(*output_args)
+
+    return calls, 3
 
 
 def per_call_us(run: Callable[[], None], count: int) -> float:
@@ -60,40 +90,55 @@ def per_call_us(run: Callable[[], None], count: int) -> float:
     return (time.perf_counter_ns() - start) / count / 1000.0
 
 
+def measure(fmi: int, interface: str, rounds: int, steps: int) -> tuple[float, float, int]:
+    """Medians over rounds of (plant.step, bare calls) in us per macro step, and the call count."""
+    fmu = ensure_fmu("vessel3dof", fmi, interface=interface)
+
+    def opened() -> Plant:
+        return open_plant(fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface=interface,
+                          solver=SolverSettings())
+
+    # co-simulation: the bare calls move the FMU's clock, so they get an instance of their own
+    with opened() as plant, opened() as other:
+        tick = [0]
+
+        def macro_step() -> None:
+            plant.step(tick[0] * H, H, TAU)  # t = tick * h, as an agent steps its plant
+            tick[0] += 1
+
+        floor, calls = bare_me_calls(plant) if interface == "me" else bare_cs_calls(other)
+        step_us: list[float] = []
+        floor_us: list[float] = []
+        per_call_us(macro_step, steps)  # warm up
+        per_call_us(floor, steps)
+        for _ in range(rounds):
+            step_us.append(per_call_us(macro_step, steps))
+            floor_us.append(per_call_us(floor, steps))
+    return statistics.median(step_us), statistics.median(floor_us), calls
+
+
+def report(fmi: int, interface: str, rounds: int, steps: int) -> None:
+    step_median, floor_median, calls = measure(fmi, interface, rounds, steps)
+    ratio = step_median / floor_median
+    how = "model exchange, RK4, 1 sub-step" if interface == "me" else "co-simulation, doStep (10 RK4 steps inside)"
+    print(f"vessel3dof FMI {fmi}.0, {how}, h = {H} s")
+    print(f"  {rounds} rounds x {steps} steps, medians over rounds")
+    print(f"  plant.step            {step_median:8.2f} us per macro step")
+    print(f"  bare FMI calls        {floor_median:8.2f} us ({calls} calls, {floor_median / calls:.2f} us each)")
+    print(f"  ratio step / floor    {ratio:8.2f}   (goal <= 2.00: {'met' if ratio <= 2.0 else 'NOT met'})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--fmi", type=int, choices=(2, 3), default=2)
+    parser.add_argument("--fmi", type=int, choices=(1, 2, 3), default=2)
+    parser.add_argument("--interface", choices=("me", "cs"), default="me")
+    parser.add_argument("--all", action="store_true", help="every FMI version with both interfaces")
     parser.add_argument("--rounds", type=int, default=31)
     parser.add_argument("--steps", type=int, default=2000)
     args = parser.parse_args()
-
-    fmu = ensure_fmu("vessel3dof", args.fmi)
-    with open_plant(fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface="me", solver=SolverSettings()) as plant:
-        clock = [plant.time]
-
-        def macro_step() -> None:
-            plant.step(clock[0], H, TAU)
-            clock[0] = plant.time
-
-        floor = bare_calls(plant)
-        needs_completed = plant._access.description.needs_completed_step
-        calls_per_step = 12 + int(needs_completed)
-        step_us: list[float] = []
-        floor_us: list[float] = []
-        per_call_us(macro_step, args.steps)  # warm up
-        for _ in range(args.rounds):
-            step_us.append(per_call_us(macro_step, args.steps))
-            floor_us.append(per_call_us(floor, args.steps))
-
-    step_median = statistics.median(step_us)
-    floor_median = statistics.median(floor_us)
-    ratio = step_median / floor_median
-    print(f"vessel3dof FMI {args.fmi}.0, model exchange, RK4, h = {H} s, 1 sub-step")
-    print(f"  {args.rounds} rounds x {args.steps} steps, medians over rounds")
-    print(f"  plant.step            {step_median:8.2f} us per macro step")
-    print(f"  bare FMI calls        {floor_median:8.2f} us ({calls_per_step} calls, "
-          f"{floor_median / calls_per_step:.2f} us each)")
-    print(f"  ratio step / floor    {ratio:8.2f}   (goal <= 2.00: {'met' if ratio <= 2.0 else 'NOT met'})")
+    targets = [(v, i) for v in (1, 2, 3) for i in ("me", "cs")] if args.all else [(args.fmi, args.interface)]
+    for fmi, interface in targets:
+        report(fmi, interface, args.rounds, args.steps)
 
 
 if __name__ == "__main__":

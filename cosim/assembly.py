@@ -8,11 +8,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS, VesselAgent
+from agents.vessel_agent import VESSEL_OUTPUTS, VesselAgent, VesselPlant
+from cosim.adapters.vessel import AdaptedVesselPlant, check_start, fmu_frame_state
 from cosim.config.resolved import ResolvedFmu
 from cosim.fmu.build import ensure_fmu
 from cosim.plan import RunPlan, VesselPlan
-from cosim.plant.plant import Plant, open_plant
+from cosim.plant.description import describe
+from cosim.plant.plant import open_plant
 
 
 def fmu_file(fmu: ResolvedFmu) -> Path:
@@ -20,32 +22,80 @@ def fmu_file(fmu: ResolvedFmu) -> Path:
     model = fmu.builtin_model
     if model is None:
         return Path(fmu.path)
-    return ensure_fmu(model, fmu.fmi_version or 2)
+    return ensure_fmu(model, fmu.fmi_version or 2, interface=fmu.interface)  # FMI 1: one FMU per interface
+
+
+def _fmu_start_state(vessel: VesselPlan) -> dict[str, float]:
+    """The scenario's initial state as the FMU's output slots, in the FMU's frame and units
+    (before each port's scale and offset)."""
+    adapter = vessel.fmu.adapter
+    if adapter is None:
+        return dict(zip(VESSEL_OUTPUTS, vessel.initial))
+    return fmu_frame_state(adapter, vessel.initial)
 
 
 def _start_values(vessel: VesselPlan) -> dict[str, float]:
-    """Canonical initial state expressed in the FMU's own variables (inverse of the output map)."""
+    """Initial state expressed in the FMU's own variables (inverse of the output map), for the
+    variables `start_values` names."""
+    fmu = vessel.fmu
+    if fmu.start_values is None:
+        return {}
+    state = _fmu_start_state(vessel)
     starts = {}
-    for port, value in zip(VESSEL_OUTPUTS, vessel.initial):
-        binding = vessel.fmu.port_map.outputs[port]
-        starts[binding.variable] = (value - binding.offset) / binding.scale
+    for slot, variable in fmu.start_values.items():
+        binding = fmu.port_map.outputs.get(slot)
+        value = state[slot]
+        starts[variable] = (value - binding.offset) / binding.scale if binding is not None else value
     return starts
 
 
-def open_vessel_plant(vessel: VesselPlan) -> Plant:
+def _parameters_and_start_values(vessel: VesselPlan, file: Path) -> tuple[dict[str, float], dict[str, float]]:
+    """The FMU's parameters, and its start values; a variable that `start_values` names and the
+    FMU declares a parameter (an initial heading `psi0`, say) is set as a parameter."""
     fmu = vessel.fmu
-    return open_plant(
-        fmu_file(fmu),
-        inputs=VESSEL_INPUTS,
-        outputs=VESSEL_OUTPUTS,
+    parameters = dict(fmu.parameters)
+    starts = _start_values(vessel)
+    output_variables = {binding.variable for binding in fmu.port_map.outputs.values()}
+    others = [name for name in starts if name not in output_variables]
+    if others:
+        variables = describe(file, fmu.interface, fmu.fmi_version).variables
+        for name in others:
+            variable = variables.get(name)
+            if variable is not None and variable.causality == "parameter":
+                parameters[name] = starts.pop(name)
+    return parameters, starts
+
+
+def open_vessel_plant(vessel: VesselPlan) -> VesselPlant:
+    """The vessel's plant as its agent sees it: the bare FMU plant when the FMU speaks the
+    canonical signals, else that plant behind its adapter. Either way the canonical outputs
+    after initialisation are checked against the scenario's initial state."""
+    fmu = vessel.fmu
+    file = fmu_file(fmu)
+    parameters, starts = _parameters_and_start_values(vessel, file)
+    plant = open_plant(
+        file,
+        inputs=fmu.input_ports,
+        outputs=fmu.output_ports,
         port_map=fmu.port_map,
         interface=fmu.interface,
         fmi_version=fmu.fmi_version,
         solver=fmu.solver,
-        parameters=dict(fmu.parameters),
-        start_values=_start_values(vessel),
+        parameters=parameters,
+        start_values=starts,
         instance_name=f"vessel_{vessel.id}",
     )
+    variables = {port: binding.variable for port, binding in fmu.port_map.outputs.items()}
+    try:
+        if fmu.adapter is None:
+            actual = dict(zip(VESSEL_OUTPUTS, plant.outputs().tolist()))
+            carriers = {port: (variable,) for port, variable in variables.items()}
+            check_start(plant, vessel.id, fmu.start_check, vessel.initial, actual, carriers)
+            return plant
+        return AdaptedVesselPlant(plant, fmu.adapter, vessel.initial, fmu.start_check, vessel.id, variables)
+    except BaseException:
+        plant.close()
+        raise
 
 
 def build_agent(plan: RunPlan, vessel_id: str) -> VesselAgent:

@@ -285,9 +285,11 @@ def test_missing_compiler_raises_fmu_error(tmp_path, monkeypatch):
 
 
 def test_unknown_model_and_version_are_one_line_errors():
-    with pytest.raises(FmuError, match=r"^unknown FMU model 'tanker': expected one of bouncing_ball, vessel3dof$"):
+    assert {"bouncing_ball", "vessel3dof"} <= set(BUILTIN_MODELS)  # every folder of fmus/ with a model.json
+    expected = re.escape(", ".join(BUILTIN_MODELS))
+    with pytest.raises(FmuError, match=rf"^unknown FMU model 'tanker': expected one of {expected}$"):
         build_fmu("tanker", 2)
-    with pytest.raises(FmuError, match=r"^unsupported FMI version 4: expected 2 or 3$"):
+    with pytest.raises(FmuError, match=r"^unsupported FMI version 4: expected 1, 2 or 3$"):
         build_fmu("vessel3dof", 4)
 
 

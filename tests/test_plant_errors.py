@@ -92,8 +92,8 @@ def test_xml_against_the_schema(vessel_fmu, tmp_path):
 
 
 def test_an_unsupported_fmi_version(vessel_fmu, tmp_path):
-    path = rewritten(vessel_fmu, tmp_path / "old.fmu", xml_edit(lambda xml: re.sub(r'fmiVersion="[^"]+"', 'fmiVersion="1.0"', xml)))
-    assert fails(path) == f"{path}: FMI version '1.0' is not supported (expected 2.0 or 3.x)"
+    path = rewritten(vessel_fmu, tmp_path / "new.fmu", xml_edit(lambda xml: re.sub(r'fmiVersion="[^"]+"', 'fmiVersion="4.0"', xml)))
+    assert fails(path) == f"{path}: FMI version '4.0' is not supported (expected 1.0, 2.0 or 3.x)"
 
 
 def test_no_binary_for_this_platform(vessel_fmu, fmi_version, tmp_path):

@@ -3,9 +3,14 @@
 Each model is a `model.json` (its variable table: the single source of truth for names, value
 references, start values, units) and a `model.c` (its equations). From the table this module
 generates the C variable table the wrappers index and the modelDescription.xml of each FMI
-version, so the binary and its description cannot disagree. The instantiation token (FMI 2
-GUID) is a hash of everything that goes into a build, which also makes it the cache key:
+version, so the binary and its description cannot disagree. The instantiation token (FMI 1 and
+2 GUID) is a hash of everything that goes into a build, which also makes it the cache key:
 `ensure_fmu` rebuilds exactly when the token stored in the cached FMU is not the current one.
+
+An FMI 2 or 3 FMU holds every interface the model offers. FMI 1.0 has separate standards for
+Model Exchange and Co-Simulation (other function names, other modelDescription.xml), so a
+model becomes two FMI 1.0 FMUs, `<model>-fmi1me.fmu` and `<model>-fmi1cs.fmu`, from the same C
+source; `interface` picks one.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import hashlib
 import json
 import os
 import platform
+import re
 import shutil
 import subprocess
 import tempfile
@@ -24,6 +30,7 @@ import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 from xml.etree import ElementTree as ET
 
 from cosim.errors import FmuError
@@ -33,7 +40,10 @@ from cosim.locations import FMU_SOURCES, build_dir
 BUILTIN_MODELS: tuple[str, ...] = tuple(
     sorted(entry.name for entry in FMU_SOURCES.iterdir() if (entry / "model.json").is_file())
 )
-FMI_VERSIONS: tuple[int, ...] = (2, 3)
+FMI_VERSIONS: tuple[int, ...] = (1, 2, 3)
+# FMI 1.0 FMUs are either Model Exchange or Co-Simulation; "auto" means Model Exchange there.
+FMI1_INTERFACES: tuple[str, ...] = ("me", "cs")
+Interface = Literal["auto", "me", "cs"]
 
 COMMON_SOURCES = FMU_SOURCES / "common"
 UNITS_FILE = COMMON_SOURCES / "units.json"
@@ -144,7 +154,26 @@ def _check_model(model: str) -> None:
 
 def _check_version(fmi_version: int) -> None:
     if fmi_version not in FMI_VERSIONS:
-        raise FmuError(f"unsupported FMI version {fmi_version!r}: expected 2 or 3")
+        raise FmuError(f"unsupported FMI version {fmi_version!r}: expected 1, 2 or 3")
+
+
+def flavour(model: str, fmi_version: int, interface: Interface = "auto") -> str:
+    """What one build produces, as named in its file: fmi2, fmi3, fmi1me or fmi1cs.
+
+    For FMI 2 and 3 `interface` is not a choice (the FMU offers every interface of the model;
+    the plant picks one when it opens the file); for FMI 1 it picks the standard, "auto" being
+    Model Exchange, and the model must offer it."""
+    _check_version(fmi_version)
+    if interface not in ("auto", *FMI1_INTERFACES):
+        raise FmuError(f"unknown FMU interface {interface!r}: expected 'me', 'cs' or 'auto'")
+    if fmi_version != 1:
+        return f"fmi{fmi_version}"
+    kind = "me" if interface == "auto" else interface
+    if kind == "cs" and not load_spec(model).has_cosimulation:
+        raise FmuError(f"FMU model {model!r} has no CoSimulation interface, so no FMI 1.0 Co-Simulation FMU")
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model):
+        raise FmuError(f"FMU model {model!r}: an FMI 1.0 modelIdentifier must be a C identifier")
+    return f"fmi1{kind}"
 
 
 def _units() -> dict[str, dict[str, int]]:
@@ -243,10 +272,11 @@ def _hashed_files(model: str, fmi_version: int) -> list[Path]:
     return files
 
 
-def source_digest(model: str, fmi_version: int) -> str:
+def source_digest(model: str, fmi_version: int, interface: Interface = "auto") -> str:
     """SHA-256 over every file that shapes the FMU, plus the compiler flags and the platform."""
     digest = hashlib.sha256()
-    digest.update(f"{model}\0fmi{fmi_version}\0{platform_folder(fmi_version)}\0{' '.join(CFLAGS)}\0".encode())
+    label = flavour(model, fmi_version, interface)
+    digest.update(f"{model}\0{label}\0{platform_folder(fmi_version)}\0{' '.join(CFLAGS)}\0".encode())
     for path in _hashed_files(model, fmi_version):
         digest.update(path.name.encode() + b"\0")
         digest.update(path.read_bytes())
@@ -254,13 +284,13 @@ def source_digest(model: str, fmi_version: int) -> str:
     return digest.hexdigest()
 
 
-def instantiation_token(model: str, fmi_version: int) -> str:
-    """The FMI 2 GUID / FMI 3 instantiationToken: the source digest spelled as a UUID."""
-    return "{" + str(uuid.UUID(source_digest(model, fmi_version)[:32])) + "}"
+def instantiation_token(model: str, fmi_version: int, interface: Interface = "auto") -> str:
+    """The FMI 1/2 GUID / FMI 3 instantiationToken: the source digest spelled as a UUID."""
+    return "{" + str(uuid.UUID(source_digest(model, fmi_version, interface)[:32])) + "}"
 
 
 def platform_folder(fmi_version: int) -> str:
-    """binaries/<folder> as fmpy looks it up on this machine (FMI 2 names, FMI 3 platform tuples)."""
+    """binaries/<folder> as fmpy looks it up on this machine (FMI 1 and 2 names, FMI 3 platform tuples)."""
     machine = platform.machine().lower()
     if machine in ("x86_64", "amd64"):
         arch = "x86_64"
@@ -270,7 +300,7 @@ def platform_folder(fmi_version: int) -> str:
         raise FmuError(f"cannot build FMUs for machine type {platform.machine()!r}: expected x86_64 or aarch64")
     if not platform.system() == "Linux":
         raise FmuError(f"cannot build FMUs on {platform.system()}: only Linux is supported")
-    return "linux64" if fmi_version == 2 else f"{arch}-linux"
+    return "linux64" if fmi_version in (1, 2) else f"{arch}-linux"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -289,6 +319,7 @@ def render_variables_header(spec: ModelSpec) -> str:
         "#ifndef COSIM_MODEL_VARIABLES_H",
         "#define COSIM_MODEL_VARIABLES_H",
         f'#define MODEL_IDENTIFIER_STRING "{spec.name}"',
+        f"#define MODEL_IDENTIFIER {spec.name}",
         f"#define MODEL_HAS_COSIMULATION {int(spec.has_cosimulation)}",
         f"#define N_VARIABLES {len(spec.variables)}",
         f"#define N_REALS {len(reals)}",
@@ -490,13 +521,71 @@ def render_model_description_fmi3(spec: ModelSpec, token: str) -> str:
     return _serialise(root)
 
 
+# FMI 1.0 has no parameter causality and no local: parameters are internal variables of
+# variability "parameter", locals are "internal".
+_FMI1_CAUSALITY = {"input": "input", "output": "output", "local": "internal", "parameter": "internal"}
+
+
+def _fmi1_variable(spec: ModelSpec, v: Variable, kind: str) -> ET.Element:
+    attributes = {"name": v.name, "valueReference": str(v.vr)}
+    if v.description:
+        attributes["description"] = v.description
+    attributes["variability"] = "parameter" if v.causality == "parameter" else v.variability
+    attributes["causality"] = _FMI1_CAUSALITY[v.causality]
+    element = ET.Element("ScalarVariable", attributes)
+    typed: dict[str, str] = {}
+    if v.effective_initial in ("exact", "approx"):
+        # fixed: the start value is the initial value (exact), or only a guess (approx)
+        typed |= {"start": _start_text(v), "fixed": "true" if v.effective_initial == "exact" else "false"}
+    if v.unit:
+        typed["unit"] = v.unit
+    ET.SubElement(element, v.type, typed)
+    inputs = {i.name for i in spec.variables if i.causality == "input"}
+    if kind == "me" and v.causality == "output" and v.depends_on is not None:
+        # Model Exchange: the inputs this output depends on directly (none listed means all)
+        dependency = ET.SubElement(element, "DirectDependency")
+        for name in v.depends_on:
+            if name in inputs:
+                ET.SubElement(dependency, "Name").text = name
+    return element
+
+
+def render_model_description_fmi1(spec: ModelSpec, token: str, kind: str) -> str:
+    """modelDescription.xml of FMI for Model Exchange 1.0 (kind "me") or FMI for
+    Co-Simulation 1.0 ("cs": the same, plus an Implementation element naming a stand-alone slave)."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "1.0",
+        "modelName": spec.name,
+        "modelIdentifier": spec.name,
+        "guid": token,
+        "description": spec.description,
+        "generationTool": GENERATION_TOOL,
+        "variableNamingConvention": "structured",
+        "numberOfContinuousStates": str(len(spec.states)),
+        "numberOfEventIndicators": str(len(spec.event_indicators)),
+    })
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in spec.variables if v.unit}):
+        ET.SubElement(units, "BaseUnit", unit=name)
+    variables = ET.SubElement(root, "ModelVariables")
+    for v in spec.variables:
+        variables.append(_fmi1_variable(spec, v, kind))
+    if kind == "cs":
+        implementation = ET.SubElement(root, "Implementation")
+        standalone = ET.SubElement(implementation, "CoSimulation_StandAlone")
+        ET.SubElement(standalone, "Capabilities", canHandleVariableCommunicationStepSize="true")
+    return _serialise(root)
+
+
 def _serialise(root: ET.Element) -> str:
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def render_model_description(spec: ModelSpec, fmi_version: int, token: str) -> str:
-    _check_version(fmi_version)
+def render_model_description(spec: ModelSpec, fmi_version: int, token: str, interface: Interface = "auto") -> str:
+    label = flavour(spec.name, fmi_version, interface)
+    if fmi_version == 1:
+        return render_model_description_fmi1(spec, token, label.removeprefix("fmi1"))
     if fmi_version == 2:
         return render_model_description_fmi2(spec, token)
     return render_model_description_fmi3(spec, token)
@@ -516,12 +605,15 @@ def _compiler() -> str:
     raise FmuError(f"no C compiler found (tried {', '.join(candidates)}): install gcc or set CC")
 
 
-def _compile(spec: ModelSpec, fmi_version: int, token: str, work: Path) -> Path:
+def _compile(spec: ModelSpec, fmi_version: int, token: str, work: Path, interface: Interface = "auto") -> Path:
     generated = work / "generated"
     generated.mkdir()
     (generated / "model_variables.h").write_text(render_variables_header(spec))
     (generated / "model_variables.c").write_text(render_variables_source(spec))
     library = work / f"{spec.name}.so"
+    label = flavour(spec.name, fmi_version, interface)
+    # FMI 1.0: one wrapper for both of its standards, the one compiled chosen by a macro
+    wrapper_flags = [f"-DFMI1_COSIMULATION={int(label == 'fmi1cs')}"] if fmi_version == 1 else []
     sources = [
         COMMON_SOURCES / "instance.c",
         COMMON_SOURCES / f"fmi{fmi_version}.c",
@@ -535,6 +627,7 @@ def _compile(spec: ModelSpec, fmi_version: int, token: str, work: Path) -> Path:
         f"-I{COMMON_SOURCES}",
         f"-I{generated}",
         f'-DINSTANTIATION_TOKEN="{token}"',
+        *wrapper_flags,
         "-o",
         str(library),
         *map(str, sources),
@@ -546,13 +639,14 @@ def _compile(spec: ModelSpec, fmi_version: int, token: str, work: Path) -> Path:
         raise FmuError(f"cannot run the C compiler {command[0]}: {error}") from error
     if result.returncode != 0:
         message = " | ".join(line.strip() for line in result.stderr.splitlines() if line.strip())
-        raise FmuError(f"compiling FMU {spec.name} (FMI {fmi_version}) failed: {message[:4000]}")
+        what = f"FMI {fmi_version}" if fmi_version != 1 else f"FMI 1.0 {'CS' if label == 'fmi1cs' else 'ME'}"
+        raise FmuError(f"compiling FMU {spec.name} ({what}) failed: {message[:4000]}")
     return library
 
 
-def _package(spec: ModelSpec, fmi_version: int, token: str, library: Path, fmu: Path) -> None:
+def _package(spec: ModelSpec, fmi_version: int, token: str, library: Path, fmu: Path, interface: Interface = "auto") -> None:
     with zipfile.ZipFile(fmu, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("modelDescription.xml", render_model_description(spec, fmi_version, token))
+        archive.writestr("modelDescription.xml", render_model_description(spec, fmi_version, token, interface))
         archive.write(library, f"binaries/{platform_folder(fmi_version)}/{spec.name}.so")
 
 
@@ -579,30 +673,38 @@ def _exclusive(target: Path) -> Iterator[None]:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
-def fmu_path(model: str, fmi_version: int, out_dir: Path | None = None) -> Path:
-    return (out_dir or build_dir() / "fmus") / f"{model}-fmi{fmi_version}.fmu"
+def fmu_path(model: str, fmi_version: int, out_dir: Path | None = None, interface: Interface = "auto") -> Path:
+    """<out_dir>/<model>-fmi2.fmu, -fmi3.fmu, -fmi1me.fmu or -fmi1cs.fmu."""
+    return (out_dir or build_dir() / "fmus") / f"{model}-{flavour(model, fmi_version, interface)}.fmu"
 
 
-def build_fmu(model: str, fmi_version: int, out_dir: Path | None = None, force: bool = False) -> Path:
-    """Build fmus/<model> as an FMI `fmi_version` FMU; skipped when an up-to-date one exists, unless `force`."""
+def build_fmu(
+    model: str, fmi_version: int, out_dir: Path | None = None, force: bool = False, interface: Interface = "auto"
+) -> Path:
+    """Build fmus/<model> as an FMI `fmi_version` FMU; skipped when an up-to-date one exists, unless `force`.
+
+    `interface` matters for FMI 1 only ("me" or "cs"; "auto" is "me"), see `flavour`."""
     _check_model(model)
-    _check_version(fmi_version)
+    label = flavour(model, fmi_version, interface)
     spec = load_spec(model)
-    target = fmu_path(model, fmi_version, out_dir)
+    target = fmu_path(model, fmi_version, out_dir, interface)
     target.parent.mkdir(parents=True, exist_ok=True)
-    token = instantiation_token(model, fmi_version)
+    token = instantiation_token(model, fmi_version, interface)
     with _exclusive(target):
         if not force and token_of(target) == token:
             return target
-        with tempfile.TemporaryDirectory(prefix=f".{model}-fmi{fmi_version}-", dir=target.parent) as scratch:
+        with tempfile.TemporaryDirectory(prefix=f".{model}-{label}-", dir=target.parent) as scratch:
             work = Path(scratch)
-            library = _compile(spec, fmi_version, token, work)
+            library = _compile(spec, fmi_version, token, work, interface)
             staged = work / target.name
-            _package(spec, fmi_version, token, library, staged)
+            _package(spec, fmi_version, token, library, staged, interface)
             os.replace(staged, target)
     return target
 
 
-def ensure_fmu(model: str, fmi_version: int) -> Path:
-    """The cached FMU under build_dir()/fmus, rebuilt first if the sources changed since it was built."""
-    return build_fmu(model, fmi_version)
+def ensure_fmu(model: str, fmi_version: int, interface: Interface = "auto") -> Path:
+    """The cached FMU under build_dir()/fmus, rebuilt first if the sources changed since it was built.
+
+    `interface` matters for FMI 1 only: ``ensure_fmu("vessel3dof", 1, interface="cs")`` is the
+    FMI 1.0 Co-Simulation FMU, "me" (or "auto") the Model Exchange one."""
+    return build_fmu(model, fmi_version, interface=interface)

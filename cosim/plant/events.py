@@ -2,6 +2,7 @@
 
 - the event iteration: newDiscreteStates (FMI 2) / updateDiscreteStates (FMI 3) until the FMU
   needs no further iteration, then back to continuous-time mode with states re-read;
+- events the importer causes: discrete inputs are set in event mode, then the event iteration;
 - state events: an event indicator changing its domain (z > 0 versus z <= 0, FMI's definition)
   across an integrator step, located on the step length to a time tolerance.
 """
@@ -48,9 +49,15 @@ def event_iteration(access: FmiAccess) -> float | None:
     return update.next_time
 
 
-def handle_event(access: FmiAccess) -> float | None:
-    """Enter event mode at the FMU's current time and run the event iteration."""
+def handle_event(access: FmiAccess, in_event_mode: Callable[[], None] | None = None) -> float | None:
+    """Enter event mode at the FMU's current time and run the event iteration.
+
+    ``in_event_mode`` runs first in event mode: where discrete inputs are set, which FMI allows
+    in event mode only (and initialization).
+    """
     access.enter_event_mode()
+    if in_event_mode is not None:
+        in_event_mode()
     return event_iteration(access)
 
 

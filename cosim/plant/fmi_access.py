@@ -1,34 +1,42 @@
-"""Thin access to one FMU instance (FMI 2.0 or 3.0, model exchange or co-simulation).
+"""Thin access to one FMU instance (FMI 1.0, 2.0 or 3.0, model exchange or co-simulation).
 
-fmpy's FMU2Model/FMU3Model/FMU2Slave/FMU3Slave load the binary, instantiate and set up;
-every FMI status is checked here and turned into an FmuError that carries the FMU's own
-last log message. For the calls made many times per macro step this module also exposes
-the raw ctypes function pointers (no argtypes, so no per-call conversion) together with
-preallocated arguments: the integrators call them directly.
+fmpy's FMU1Model/FMU2Model/FMU3Model and FMU1Slave/FMU2Slave/FMU3Slave load the binary,
+instantiate and set up; every FMI status is checked here and turned into an FmuError that
+carries the FMU's own last log message. For the calls made many times per macro step this
+module also exposes the raw ctypes function pointers (no argtypes, so no per-call conversion)
+together with preallocated arguments: the integrators call them directly.
+
+FMI 1.0 is mapped onto the FMI 2 shape the integrators and events.py expect: its exported
+names carry the modelIdentifier (``<id>_fmiGetReal``), it has no event or continuous-time
+mode (entering them is nothing), fmiInitialize does the first event iteration itself (its
+result is what the first update_discrete_states returns), and fmiEventUpdate iterates to
+convergence. Its co-simulation calls are made raw: fmpy declares their result a string.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import weakref
+import zipfile
+import zlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
-from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint, c_uint8, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
-import fmpy
 import numpy as np
-from fmpy.fmi1 import FMICallException
+from fmpy.fmi1 import FMICallException, FMU1Model, FMU1Slave
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.model_description import ModelVariable
 
 from cosim.errors import FmuError
-from cosim.plant.description import FmuDescription
-from cosim.plant.fmu_log import Fmi2Callbacks, FmuLog, fmi3_logger, status_name
+from cosim.plant.description import FmuDescription, corruption
+from cosim.plant.fmu_log import Fmi1Callbacks, Fmi2Callbacks, FmuLog, fmi3_logger, status_name
 
 RawFunction = Callable[..., int]
 _WARNING = 1
@@ -73,6 +81,11 @@ class EventUpdate:
     next_time: float | None  # states are re-read after every event, changed or not
 
 
+def _frees_unsafely(description: FmuDescription) -> bool:
+    """FMUs whose free call corrupts a Python host (see `FmiAccess.close`)."""
+    return (description.model.generationTool or "").startswith("PythonFMU")
+
+
 class FmiAccess(ABC):
     """One instantiated FMU. Subclasses fill in what differs between FMI 2 and FMI 3."""
 
@@ -95,7 +108,15 @@ class FmiAccess(ABC):
         # the unpacked files go with close(), or at the latest when this object is collected
         self._remove_files = weakref.finalize(self, shutil.rmtree, self._unzipped, ignore_errors=True)
         try:
-            fmpy.extract(description.path, unzipdir=self._unzipped)
+            _extract(description.path, self._unzipped)
+        except BaseException:
+            self._remove_files()
+            raise
+        # fmpy changes into binaries/<platform> to load the library and does not change back
+        # when loading fails; the folder is then deleted, and every later load in this process
+        # would fail in a working directory that no longer exists
+        cwd = os.getcwd()
+        try:
             cls = self._classes[self.kind]
             self.fmu = cls(
                 guid=description.model.guid,
@@ -104,11 +125,16 @@ class FmiAccess(ABC):
                 instanceName=instance_name,
             )
         except Exception as error:  # noqa: BLE001 - ctypes and fmpy fail in many ways on a bad binary
+            os.chdir(cwd)
             self._remove_files()
-            raise FmuError(f"{self.path}: cannot load its binary: {error}") from None
+            # the unpacked copy is gone with this error: name the member inside the FMU instead
+            detail = " ".join(str(error).split()).replace(f"{self._unzipped}{os.sep}", "")
+            raise FmuError(f"{self.path}: cannot load its binary: {detail}") from None
+        finally:
+            os.chdir(cwd)
         dll = self.fmu.dll
-        self.set_real_raw: RawFunction = dll[self._set_real_name]
-        self.get_real_raw: RawFunction = dll[self._get_real_name]
+        self.set_real_raw: RawFunction = dll[self._symbol(self._set_real_name)]
+        self.get_real_raw: RawFunction = dll[self._symbol(self._get_real_name)]
         nx = description.state_count if self.kind == "me" else 0
         nz = description.event_indicator_count if self.kind == "me" else 0
         self.nx, self.nz = nx, nz
@@ -118,8 +144,12 @@ class FmiAccess(ABC):
         self.nx_c = c_size_t(nx)
         self.nz_c = c_size_t(nz)
         if self.kind == "me":
-            self.raw = MeRawCalls(**{role: dll[name] for role, name in self._me_names.items()},
+            self.raw = MeRawCalls(**{role: dll[self._symbol(name)] for role, name in self._me_names.items()},
                                   names=dict(self._me_names))
+
+    def _symbol(self, name: str) -> str:
+        """The exported name of the FMI function ``name`` (FMI 1 prefixes the modelIdentifier)."""
+        return name
 
     # -- status handling -------------------------------------------------------------
 
@@ -167,16 +197,24 @@ class FmiAccess(ABC):
     # -- set-up ----------------------------------------------------------------------
 
     @abstractmethod
-    def initialize(self, start_time: float, values: Sequence[tuple[ModelVariable, float]]) -> None:
-        """Instantiate, set parameters and start values, and leave initialization mode."""
+    def initialize(
+        self, start_time: float, values: Sequence[tuple[ModelVariable, float]], stop_time: float | None = None
+    ) -> None:
+        """Instantiate, set parameters and start values, and leave initialization mode.
+
+        A stop time is declared to the FMU only if ``stop_time`` is given (stopTimeDefined
+        false otherwise); the FMU may then refuse any step that ends past it."""
 
     def set_value(self, variable: ModelVariable, value: float) -> None:
-        setter, converted = self._typed(variable, value)
+        setter, converted = self._typed(self._scalar(variable), value)
         self._call(getattr(self.fmu, "set" + setter), [variable.valueReference], [converted])
 
     def get_value(self, variable: ModelVariable) -> float | int | bool:
-        getter, _ = self._typed(variable, 0)
+        getter, _ = self._typed(self._scalar(variable), 0)
         return self._call(getattr(self.fmu, "get" + getter), [variable.valueReference])[0]
+
+    def _scalar(self, variable: ModelVariable) -> ModelVariable:
+        return self.description.scalar(variable, "read or set by name")
 
     @abstractmethod
     def _typed(self, variable: ModelVariable, value: float) -> tuple[str, float | int | bool]:
@@ -246,7 +284,13 @@ class FmiAccess(ABC):
     # -- tear-down -------------------------------------------------------------------
 
     def close(self) -> None:
-        """Terminate (unless the FMU failed), free the instance, unload, delete the files."""
+        """Terminate (unless the FMU failed), free the instance, unload, delete the files.
+
+        A PythonFMU instance is terminated but never freed nor unloaded: its fmi2FreeInstance
+        releases Python objects once too often when the host is itself a Python process, which
+        corrupts the heap and crashes a later garbage collection (seen with PythonFMU 0.7). Its
+        instance stays until the process ends.
+        """
         try:
             if self._instantiated:
                 self._instantiated = False
@@ -254,7 +298,8 @@ class FmiAccess(ABC):
                     if not self.failed:
                         self._call(self.fmu.terminate)
                 finally:
-                    self.fmu.freeInstance()
+                    if not _frees_unsafely(self.description):
+                        self.fmu.freeInstance()
         finally:
             self._release_callbacks()
             self._remove_files()
@@ -300,7 +345,9 @@ class Fmi2Access(FmiAccess):
         if status:
             self.check(status, "fmi2GetReal")
 
-    def initialize(self, start_time: float, values: Sequence[tuple[ModelVariable, float]]) -> None:
+    def initialize(
+        self, start_time: float, values: Sequence[tuple[ModelVariable, float]], stop_time: float | None = None
+    ) -> None:
         self.time.value = start_time
         try:
             self.fmu.instantiate(callbacks=self._callbacks.struct)
@@ -310,7 +357,7 @@ class Fmi2Access(FmiAccess):
             raise self.error("fmi2Instantiate", 3) from None
         self._instantiated = True
         self.c.value = self.fmu.component
-        self._call(self.fmu.setupExperiment, None, start_time)
+        self._call(self.fmu.setupExperiment, None, start_time, stop_time)
         for variable, value in values:
             self.set_value(variable, value)
         self._call(self.fmu.enterInitializationMode)
@@ -382,7 +429,9 @@ class Fmi3Access(FmiAccess):
         if status:
             self.check(status, "fmi3GetFloat64")
 
-    def initialize(self, start_time: float, values: Sequence[tuple[ModelVariable, float]]) -> None:
+    def initialize(
+        self, start_time: float, values: Sequence[tuple[ModelVariable, float]], stop_time: float | None = None
+    ) -> None:
         self.time.value = start_time
         try:
             self.fmu.instantiate(logMessage=fmi3_logger(self.log))
@@ -395,7 +444,7 @@ class Fmi3Access(FmiAccess):
         self.c.value = self.fmu.component
         for variable, value in values:
             self.set_value(variable, value)
-        self._call(self.fmu.enterInitializationMode, None, start_time)
+        self._call(self.fmu.enterInitializationMode, None, start_time, stop_time)
         self._call(self.fmu.exitInitializationMode)
 
     def _typed(self, variable: ModelVariable, value: float) -> tuple[str, float | int | bool]:
@@ -428,8 +477,140 @@ class Fmi3Access(FmiAccess):
             raise FmuError(f"{self.path}: fmi3DoStep returned early at t={self._last_time.value:.9g}")
 
 
+class Fmi1Access(FmiAccess):
+    """FMI for Model Exchange 1.0 or FMI for Co-Simulation 1.0 (one FMU is one of them)."""
+
+    version = 1
+    _classes: ClassVar[dict[str, type]] = {"me": FMU1Model, "cs": FMU1Slave}
+    # the names of the standard; the library exports them as <modelIdentifier>_<name>
+    _me_names: ClassVar[dict[str, str]] = {
+        "set_time": "fmiSetTime",
+        "set_states": "fmiSetContinuousStates",
+        "get_states": "fmiGetContinuousStates",
+        "get_derivatives": "fmiGetDerivatives",
+        "get_event_indicators": "fmiGetEventIndicators",
+        "completed_step": "fmiCompletedIntegratorStep",
+    }
+    _set_real_name = "fmiSetReal"
+    _get_real_name = "fmiGetReal"
+
+    def __init__(self, description: FmuDescription, instance_name: str) -> None:
+        super().__init__(description, instance_name)
+        self._callbacks = Fmi1Callbacks(self.log)
+        # fmiCompletedIntegratorStep(c, &callEventUpdate); FMI 1 has no terminate flag (stays 0)
+        self.enter_flag = c_uint8(0)
+        self.terminate_flag = c_uint8(0)
+        self.completed_args = (byref(self.enter_flag),)
+        self._pending_update: EventUpdate | None = None  # fmiInitialize's event iteration
+        dll = self.fmu.dll
+        if self.kind == "cs":
+            self._initialize_slave: RawFunction = dll[self._symbol("fmiInitializeSlave")]
+            self._do_step: RawFunction = dll[self._symbol("fmiDoStep")]
+        self._step_size = c_double(0.0)
+        self._new_step = c_uint8(1)  # fmiDoStep's newStep: this importer never repeats a step
+
+    def _symbol(self, name: str) -> str:
+        return f"{self.description.model_identifier}_{name}"
+
+    def error(self, function: str, status: int) -> FmuError:
+        # fmpy names the functions fmi1Xxx; the standard (and the library, after the prefix) fmiXxx
+        return super().error("fmi" + function[4:] if function.startswith("fmi1") else function, status)
+
+    def real_args(self, block: RealBlock) -> tuple:
+        return self.c, block.vrs, block.n, block.values
+
+    def write_reals(self, block: RealBlock) -> None:
+        status = self.set_real_raw(*block.args)
+        if status:
+            self.check(status, "fmiSetReal")
+
+    def read_reals(self, block: RealBlock) -> None:
+        status = self.get_real_raw(*block.args)
+        if status:
+            self.check(status, "fmiGetReal")
+
+    def initialize(
+        self, start_time: float, values: Sequence[tuple[ModelVariable, float]], stop_time: float | None = None
+    ) -> None:
+        self.time.value = start_time
+        name = "fmiInstantiateModel" if self.kind == "me" else "fmiInstantiateSlave"
+        try:
+            with self._callbacks.instantiating():
+                self.fmu.instantiate(functions=self._callbacks.struct)
+        except FMICallException as failure:
+            raise self.error(failure.function, failure.status) from None
+        except Exception:  # noqa: BLE001 - fmpy raises a bare Exception when fmiInstantiateModel returns NULL
+            raise self.error(name, 3) from None
+        if not self.fmu.component:  # fmpy does not check fmiInstantiateSlave's result
+            raise self.error(name, 3)
+        self._callbacks.bind(self.fmu.component)
+        self._instantiated = True
+        self.c.value = self.fmu.component
+        if self.kind == "me":
+            self.set_time(start_time)  # FMI 1.0 model exchange: the start time is set before fmiInitialize
+        for variable, value in values:
+            self.set_value(variable, value)
+        if self.kind == "me":
+            converged, _, _, terminate, upcoming, next_time = self._call(self.fmu.initialize)
+            self._pending_update = EventUpdate(not converged, terminate, next_time if upcoming else None)
+        else:
+            defined = stop_time is not None
+            status = self._initialize_slave(
+                self.c, self.time, c_uint8(defined), c_double(stop_time if defined else 0.0)
+            )
+            self.check(status, "fmiInitializeSlave")
+
+    def _typed(self, variable: ModelVariable, value: float) -> tuple[str, float | int | bool]:
+        setter = _FMI2_TYPE_SETTERS.get(variable.type)
+        if setter is None:
+            raise FmuError(f"{self.path}: variable {variable.name!r} is of type {variable.type}, not a number")
+        kind = {"Real": "float", "Boolean": "bool"}.get(setter, "int")
+        return setter, self._convert(variable, value, kind)
+
+    def nominals(self, buffer: Any, n: int) -> None:
+        self._call(self.fmu.getNominalContinuousStates, buffer, n)
+
+    def enter_event_mode(self) -> None:
+        """FMI 1.0 has no event mode: fmiEventUpdate is called where the model is."""
+
+    def update_discrete_states(self) -> EventUpdate:
+        if self._pending_update is not None:  # the iteration fmiInitialize did at the start time
+            update, self._pending_update = self._pending_update, None
+            return update
+        converged, _, _, terminate, upcoming, next_time = self._call(self.fmu.eventUpdate)
+        return EventUpdate(not converged, terminate, next_time if upcoming else None)
+
+    def enter_continuous_time_mode(self) -> None:
+        """FMI 1.0 has no continuous-time mode to enter."""
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time.value = t
+        self._step_size.value = h
+        status = self._do_step(self.c, self.time, self._step_size, self._new_step)
+        if status:
+            self.check(status, "fmiDoStep")
+
+    def _release_callbacks(self) -> None:
+        self._callbacks.release()
+
+
+_ACCESS: dict[int, type[FmiAccess]] = {1: Fmi1Access, 2: Fmi2Access, 3: Fmi3Access}
+
+
+def _extract(path: Path, target: Path) -> None:
+    """Unpack the FMU member by member, so a damaged one is named (fmpy.extract would not)."""
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            name = info.filename
+            if "\\" in name or ":" in name or name.startswith("/"):
+                raise FmuError(f"{path}: the archive holds a path that is not a relative one with forward slashes: {name!r}")
+            try:
+                archive.extract(info, target)
+            except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as error:
+                raise FmuError(f"{path}: the archive is corrupt: {name} {corruption(error)}") from None
+
+
 def open_access(description: FmuDescription, instance_name: str) -> FmiAccess:
     """Load the FMU's binary (not yet instantiated)."""
-    cls = Fmi2Access if description.version == 2 else Fmi3Access
-    return cls(description, instance_name)
+    return _ACCESS[description.version](description, instance_name)
 

@@ -1,19 +1,30 @@
 """The FMU's own log messages: kept per instance (the recent ones) for error reports, and
 forwarded to Python logging at debug level.
 
-FMI 2 loggers are C-variadic, which ctypes cannot receive; fmpy's native proxy formats the
-message first but holds a single process-wide target, so every FMI 2 instance gets one
-module-level callback here that routes by componentEnvironment to that instance's log.
+FMI 1 and FMI 2 loggers are C-variadic, which ctypes cannot receive; fmpy's native proxy
+formats the message first but holds a single process-wide target, so every FMI 1 and FMI 2
+instance gets a module-level callback here that calls one router: by componentEnvironment to an
+FMI 2 instance's log; FMI 1 has no environment and passes the instance pointer itself, which is
+known once instantiate returned it (until then, messages go to the instance being instantiated).
 """
 
 from __future__ import annotations
 
 import itertools
 import logging
+import threading
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from ctypes import byref, c_void_p
 
 from fmpy import calloc, free
+from fmpy.fmi1 import (
+    fmi1CallbackAllocateMemoryTYPE,
+    fmi1CallbackFreeMemoryTYPE,
+    fmi1CallbackFunctions,
+    fmi1CallbackLoggerTYPE,
+)
 from fmpy.fmi2 import (
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
@@ -53,10 +64,14 @@ class FmuLog:
 
 _fmi2_logs: dict[int, FmuLog] = {}
 _fmi2_keys = itertools.count(1)
+_fmi1_logs: dict[int, FmuLog] = {}  # instance pointer -> log
+_fmi1_instantiating: list[FmuLog] = []  # the FMI 1 instance being instantiated, if any
+_fmi1_instantiate_lock = threading.Lock()
 
 
 def _fmi2_route(environment, instance_name, status, category, message) -> None:
-    log = _fmi2_logs.get(environment or 0)
+    key = environment or 0
+    log = _fmi2_logs.get(key) or _fmi1_logs.get(key) or (_fmi1_instantiating[0] if _fmi1_instantiating else None)
     if log is not None:
         log.record(status, category, message)
     else:  # an FMI 2 instance not made by this module (fmpy's own default callbacks)
@@ -84,6 +99,47 @@ class Fmi2Callbacks:
 
     def release(self) -> None:
         _fmi2_logs.pop(self.key, None)
+
+
+# the same router behind a thunk of FMI 1's type: whichever struct last set fmpy's proxy, it lands there
+_fmi1_logger = fmi1CallbackLoggerTYPE(_fmi2_route)
+_fmi1_allocate = fmi1CallbackAllocateMemoryTYPE(calloc)
+_fmi1_free = fmi1CallbackFreeMemoryTYPE(free)
+
+
+class Fmi1Callbacks:
+    """The callback struct one FMI 1 instance is given (passed by value; Model Exchange reads
+    its first three members). Instantiate inside ``instantiating()``, then ``bind`` the instance
+    pointer; ``release`` when the instance is freed."""
+
+    def __init__(self, log: FmuLog) -> None:
+        self.log = log
+        self.component: int | None = None
+        self.struct = fmi1CallbackFunctions()
+        self.struct.logger = _fmi1_logger
+        self.struct.allocateMemory = _fmi1_allocate
+        self.struct.freeMemory = _fmi1_free
+        self.struct.stepFinished = None
+        addLoggerProxy(byref(self.struct))
+
+    @contextmanager
+    def instantiating(self) -> Iterator[None]:
+        with _fmi1_instantiate_lock:
+            _fmi1_instantiating.append(self.log)
+            try:
+                yield
+            finally:
+                _fmi1_instantiating.clear()
+
+    def bind(self, component: int | None) -> None:
+        if component:
+            self.component = component
+            _fmi1_logs[component] = self.log
+
+    def release(self) -> None:
+        if self.component is not None:
+            _fmi1_logs.pop(self.component, None)
+            self.component = None
 
 
 def fmi3_logger(log: FmuLog):

@@ -1,14 +1,25 @@
-"""Model exchange integrated by fmpy's CVode (SUNDIALS, BDF) over each macro step.
+"""Model exchange integrated by fmpy's CVode (SUNDIALS, BDF) across macro steps.
 
-The solver is re-initialised at every macro step: the held inputs change there, so the
-right-hand side is discontinuous and the method's history would be wrong across it; this
-also makes a step depend only on the FMU state it starts from. State events come from
-CVode's root finding on the event indicators, time events from the FMU's nextEventTime
-(CVode is stopped exactly there), step events from completedIntegratorStep.
+CVode keeps its state (method order, step size, history) from one macro step to the next and
+is re-initialised only where the right-hand side or the states change discontinuously: when
+the held inputs change at a macro step's start (the plant holds them piecewise constant), after
+every event (state, time, step, or one the plant causes to set discrete inputs) and after the
+states were moved outside CVode. A restart on every macro step would put CVode back to order 1
+and a tiny first step each time, and its accuracy would collapse as macro steps shrink. The
+solver stops exactly at each macro step's end (CVodeSetStopTime), so the FMU is never evaluated
+beyond the time the master has reached. Results depend only on the FMU, the settings and the
+sequence of steps and inputs: they are deterministic.
+
+State events come from CVode's root finding on the event indicators, time events from the
+FMU's nextEventTime (CVode is stopped exactly there), step events from completedIntegratorStep.
+An interval too short for CVode to start on (a time event a rounding error away from a macro
+step's end: CVode refuses with "tout too close to t0") is bridged by one explicit Euler step,
+exact to rounding for such a length.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from ctypes import c_double, c_int, c_void_p
 
 import numpy as np
@@ -16,8 +27,8 @@ from fmpy.sundials import CVodeSolver
 from fmpy.sundials.libraries import sundials_cvode
 
 from cosim.errors import FmuError
-from cosim.plant.events import MAX_EVENTS_PER_STEP, handle_event, termination
-from cosim.plant.fmi_access import FmiAccess
+from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, termination
+from cosim.plant.fmi_access import FmiAccess, RealBlock
 from cosim.plant.solver import SolverSettings
 
 # fmpy binds most of CVode but not CVodeSetStopTime, which keeps CVode from stepping past a
@@ -27,6 +38,10 @@ _set_stop_time.argtypes = [c_void_p, c_double]
 _set_stop_time.restype = c_int
 
 _MAX_INTERNAL_STEPS = 100_000
+# An interval at most this long (relative to max(1, |t|)) is bridged by an Euler step: CVode
+# cannot start on one shorter than 2 unit roundoffs of t, and over 1e-12 |t| an Euler step's
+# error, half the second derivative times the length squared, is far below any tolerance.
+_SHORTEST_INTERVAL = 1e-12
 
 
 class _HeldInputs:
@@ -37,14 +52,24 @@ class _HeldInputs:
 
 
 class CvodeStepper:
-    """Integrates the FMU with CVode to relative tolerance ``spec.rtol``."""
+    """Integrates the FMU with CVode to relative tolerance ``spec.rtol``.
 
-    def __init__(self, access: FmiAccess, spec: SolverSettings, start_time: float, next_time_event: float | None) -> None:
+    ``inputs`` is the block the plant writes the FMU's inputs from before each macro step: a
+    change of its values restarts the solver there.
+    """
+
+    def __init__(
+        self, access: FmiAccess, spec: SolverSettings, start_time: float, next_time_event: float | None,
+        inputs: RealBlock | None = None,
+    ) -> None:
         self.access = access
         self.next_time_event = next_time_event
         self._failure: FmuError | None = None
         self._c = access.c
         self._raw = access.raw
+        self._inputs = inputs.values if inputs is not None and len(inputs.values) else None
+        self._held: list[float] | None = None  # the inputs the solver's history was made with
+        self._restart = False  # the solver must be re-initialised from the FMU before it goes on
         self._solver = CVodeSolver(
             nx=access.nx, nz=access.nz,
             get_x=self._get_x, set_x=self._set_x, get_dx=self._get_dx, get_z=self._get_z,
@@ -84,12 +109,20 @@ class CvodeStepper:
 
     # -- stepping ---------------------------------------------------------------------
 
+    def external_event(self, in_event_mode: Callable[[], None]) -> None:
+        """An event the plant causes at the FMU's current time: ``in_event_mode`` runs in event
+        mode (it sets discrete inputs), then the event iteration; the solver restarts after it."""
+        self.next_time_event = handle_event(self.access, in_event_mode)
+        self._restart = True
+
     def advance(self, t0: float, t1: float) -> None:
         """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
         access = self.access
-        solver = self._solver
-        solver.reset(t0)
-        self._raise_failure()
+        if self._inputs is not None:
+            inputs = self._inputs[:]
+            if inputs != self._held:
+                self._held = inputs
+                self._restart = True
         t = t0
         for _ in range(MAX_EVENTS_PER_STEP):
             if t >= t1:
@@ -99,17 +132,12 @@ class CvodeStepper:
             if due is not None and due <= t1:
                 target, time_event = due, True
             if target > t:
-                _set_stop_time(solver.cvode_mem, target)
-                try:
-                    _, roots, t_reached = solver.step(t, target)
-                except RuntimeError as failure:
-                    self._raise_failure()
-                    raise FmuError(f"{access.path}: CVode failed between t={t:.9g} and t={target:.9g}: {failure}") from None
-                self._raise_failure()
-                state_event = bool(np.any(roots))
-                if not state_event:
-                    t_reached = target  # CVode stopped at its stop time; take it exactly
-                access.set_time(t_reached)  # (the solver has already set the states there)
+                if target - t <= _SHORTEST_INTERVAL * max(1.0, abs(target)):
+                    state_event = self._bridge(t, target)
+                    t_reached = target
+                else:
+                    t_reached, state_event = self._integrate(t, target)
+                    access.set_time(t_reached)  # (the solver has already set the states there)
                 enter, terminate = access.completed_step()
                 if terminate:
                     raise termination(access, t_reached)
@@ -119,9 +147,43 @@ class CvodeStepper:
             else:
                 t_reached = t
             self.next_time_event = handle_event(access)
-            solver.reset(t_reached)
-            self._raise_failure()
+            self._restart = True
             t = t_reached
         raise FmuError(
-            f"{access.path}: more than {MAX_EVENTS_PER_STEP} events in one macro step (chattering?) at t={t:.9g}"
+            f"{access.path}: more than {MAX_EVENTS_PER_STEP} events in one macro step (chattering?) at t={t!r}"
         )
+
+    def _integrate(self, t: float, target: float) -> tuple[float, bool]:
+        """CVode from ``t`` towards ``target``: (time reached, whether a state event stopped it)."""
+        solver = self._solver
+        if self._restart:
+            solver.reset(t)
+            self._raise_failure()
+            self._restart = False
+        _set_stop_time(solver.cvode_mem, target)
+        try:
+            _, roots, t_reached = solver.step(t, target)
+        except RuntimeError as failure:
+            self._raise_failure()
+            self._restart = True
+            raise FmuError(f"{self.access.path}: CVode failed between t={t!r} and t={target!r}: {failure}") from None
+        self._raise_failure()
+        if np.any(roots):
+            return t_reached, True
+        return target, False  # CVode stopped at its stop time; take it exactly
+
+    def _bridge(self, t: float, target: float) -> bool:
+        """One explicit Euler step over [t, target], too short for CVode; True if an event
+        indicator changed its domain over it."""
+        access = self.access
+        access.read_states()
+        access.read_derivatives()
+        access.read_event_indicators()
+        z = list(access.z)
+        d = target - t
+        access.x[:] = [a + d * k for a, k in zip(access.x, access.dx)]
+        access.set_time(target)
+        access.write_states()
+        access.read_event_indicators()
+        self._restart = True  # the states moved outside the solver
+        return crossed(z, access.z)

@@ -13,6 +13,8 @@ Both paths leave the FMU at the macro step's end in continuous-time mode.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from cosim.errors import FmuError
 from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, locate_state_event, termination
 from cosim.plant.fmi_access import FmiAccess
@@ -35,6 +37,11 @@ class Rk4Stepper:
         self._one_plain_substep = not access.nz and self.substeps == 1
 
     # -- stepping --------------------------------------------------------------------
+
+    def external_event(self, in_event_mode: Callable[[], None]) -> None:
+        """An event the plant causes at the FMU's current time: ``in_event_mode`` runs in event
+        mode (it sets discrete inputs), then the event iteration."""
+        self._event_at(in_event_mode)
 
     def advance(self, t0: float, t1: float) -> None:
         """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
@@ -161,9 +168,9 @@ class Rk4Stepper:
             access.read_event_indicators()
         return reached[length], list(access.z), t_event, time_event and length == full
 
-    def _event_at(self) -> None:
+    def _event_at(self, in_event_mode: Callable[[], None] | None = None) -> None:
         """Event mode where the FMU is now, the event iteration, and back to continuous time."""
-        self.next_time_event = handle_event(self.access)
+        self.next_time_event = handle_event(self.access, in_event_mode)
         self.x = list(self.access.x)
         self.z = list(self.access.z)
 

@@ -85,9 +85,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 {
     (void)toleranceDefined; /* CoSimulation uses a fixed-step method: no tolerance applies */
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     INSTANCE(c, "fmi2SetupExperiment", MODE_INSTANTIATED);
+    instance_set_stop_time(instance, stopTimeDefined, stopTime);
     return (fmi2Status)instance_set_time(instance, startTime);
 }
 

@@ -142,10 +142,9 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 {
     (void)toleranceDefined; /* CoSimulation uses a fixed-step method: no tolerance applies */
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     INSTANCE(c, "fmi3EnterInitializationMode", MODE_INSTANTIATED);
     instance_set_time(instance, startTime);
+    instance_set_stop_time(instance, stopTimeDefined, stopTime);
     instance->mode = MODE_INITIALIZATION;
     return fmi3OK;
 }

@@ -87,6 +87,8 @@ void instance_reset(Instance *instance)
     load_start_values(&instance->data);
     instance->mode = MODE_INSTANTIATED;
     instance->dirty = true;
+    instance->stop_time_defined = false;
+    instance->stop_time = 0.0;
 }
 
 void instance_log(Instance *instance, Status status, LogCategory category, const char *format, ...)
@@ -298,6 +300,12 @@ Status instance_set_time(Instance *instance, double time)
     return STATUS_OK;
 }
 
+void instance_set_stop_time(Instance *instance, bool defined, double stop_time)
+{
+    instance->stop_time_defined = defined;
+    instance->stop_time = defined ? stop_time : 0.0;
+}
+
 static bool check_count(Instance *instance, const char *function, size_t n, size_t expected)
 {
     if (n == expected) {
@@ -426,6 +434,14 @@ Status instance_do_step(Instance *instance, double current_time, double step_siz
         instance_log(instance, STATUS_ERROR, LOG_STATUS_ERROR,
                      "DoStep: parameter %s = %g s must be positive and finite",
                      MODEL_VARIABLES[CS_MAX_STEP_VR - 1].name, max_step);
+        return STATUS_ERROR;
+    }
+    /* Exactly: a step that rounds past the declared stop time is past it. */
+    if (instance->stop_time_defined && current_time + step_size > instance->stop_time) {
+        instance_log(instance, STATUS_ERROR, LOG_STATUS_ERROR,
+                     "DoStep: the step from %.17g s by %.17g s ends at %.17g s, past the stop time %.17g s "
+                     "declared at initialization", current_time, step_size, current_time + step_size,
+                     instance->stop_time);
         return STATUS_ERROR;
     }
     if (step_size == 0) {

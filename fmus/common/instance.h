@@ -1,18 +1,20 @@
 /*
  * The part of an FMU instance that does not depend on the FMI version: value
  * access by value reference, logging, lazy evaluation, the fixed-step RK4 used for
- * CoSimulation, and FMU state snapshots. fmi2.c and fmi3.c are thin translations of
- * their API onto these functions.
+ * CoSimulation, and FMU state snapshots. fmi1.c (FMI 1.0 Model Exchange or Co-Simulation,
+ * chosen at compile time), fmi2.c and fmi3.c are thin translations of their API onto these
+ * functions.
  */
 #ifndef COSIM_INSTANCE_H
 #define COSIM_INSTANCE_H
 
 #include "model.h"
 
-/* Numerically identical to fmi2Status and fmi3Status, so wrappers can cast. */
+/* Numerically identical to fmi1Status, fmi2Status and fmi3Status, so wrappers can cast. */
 typedef enum { STATUS_OK = 0, STATUS_WARNING = 1, STATUS_DISCARD = 2, STATUS_ERROR = 3, STATUS_FATAL = 4 } Status;
 
-/* The union of the FMI 2 and FMI 3 state machines, as far as these FMUs need them. */
+/* The union of the FMI 1, 2 and 3 state machines, as far as these FMUs need them (FMI 1 has no
+ * event mode: an initialized FMI 1 model is in MODE_CONTINUOUS_TIME, a slave in MODE_STEP). */
 typedef enum {
     MODE_INSTANTIATED = 1 << 0,
     MODE_INITIALIZATION = 1 << 1,
@@ -37,7 +39,7 @@ typedef void (*Release)(void *memory);
 
 struct Instance {
     char *name;
-    void *environment;         /* fmi2ComponentEnvironment or fmi3InstanceEnvironment */
+    void *environment;         /* fmi2ComponentEnvironment or fmi3InstanceEnvironment (FMI 1: unused) */
     void (*log_function)(void); /* the importer's logger, cast back by the version's sink */
     MessageSink sink;
     /* FMI 2 asks FMUs to allocate through the importer's callbacks; FMI 3 passes calloc/free. */
@@ -49,6 +51,10 @@ struct Instance {
     Mode mode;
     bool dirty;          /* computed variables are stale with respect to data */
     bool time_has_reference; /* FMI 3 declares time as a variable with value reference 0 */
+    /* CoSimulation: a stop time the importer declared at initialization; doStep refuses to go
+     * past it (FMI 2.0 section 4.2.4 asks for an error there; FMI 1 and 3 allow the same). */
+    bool stop_time_defined;
+    double stop_time;
     ModelData data;
 };
 
@@ -75,6 +81,7 @@ Status instance_unsupported(Instance *instance, const char *function);
 Status instance_exit_initialization(Instance *instance);
 Status instance_event_update(Instance *instance, EventInfo *info);
 Status instance_set_time(Instance *instance, double time);
+void instance_set_stop_time(Instance *instance, bool defined, double stop_time);
 Status instance_get_states(Instance *instance, double x[], size_t n);
 Status instance_set_states(Instance *instance, const double x[], size_t n);
 Status instance_get_derivatives(Instance *instance, double dx[], size_t n);
