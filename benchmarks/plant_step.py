@@ -8,8 +8,12 @@ from other processes hits both alike; the medians and their ratio are printed. G
 FMI 1.0 has one FMU per interface (vessel3dof-fmi1me.fmu, vessel3dof-fmi1cs.fmu); its exported
 functions carry the model identifier, and model exchange always needs completedIntegratorStep.
 
+The Otter USV (`--model otter`) is a pythonfmu FMU: FMI 2.0 co-simulation whose doStep runs
+Python (10 RK4 sub-steps of its own at h = 0.1 s), driven by its own variable names.
+
     python benchmarks/plant_step.py [--fmi 1|2|3] [--interface me|cs] [--rounds 31] [--steps 2000]
-    python benchmarks/plant_step.py --all      # every FMI version and interface, one line each
+    python benchmarks/plant_step.py --model otter
+    python benchmarks/plant_step.py --all      # every FMI version and interface, and the Otter
 """
 
 from __future__ import annotations
@@ -21,11 +25,14 @@ from collections.abc import Callable
 
 from agents.vessel_agent import VESSEL_INPUTS, VESSEL_OUTPUTS
 from cosim.fmu.build import ensure_fmu
+from cosim.fmu.python_models import ensure_python_fmu
 from cosim.plant.plant import Plant, open_plant
 from cosim.plant.solver import SolverSettings
 
 H = 0.1
 TAU = (250.0, 30.0, 12.0)
+# model -> (its ports: inputs, outputs), for plants driven by the FMU's own variable names
+PORTS = {"vessel3dof": (VESSEL_INPUTS, VESSEL_OUTPUTS), "otter": (("X_cmd", "Y_cmd", "N_cmd"), ("north", "east", "heading_deg"))}
 
 
 def bare_me_calls(plant: Plant) -> tuple[Callable[[], None], int]:
@@ -90,13 +97,13 @@ def per_call_us(run: Callable[[], None], count: int) -> float:
     return (time.perf_counter_ns() - start) / count / 1000.0
 
 
-def measure(fmi: int, interface: str, rounds: int, steps: int) -> tuple[float, float, int]:
+def measure(model: str, fmi: int, interface: str, rounds: int, steps: int) -> tuple[float, float, int]:
     """Medians over rounds of (plant.step, bare calls) in us per macro step, and the call count."""
-    fmu = ensure_fmu("vessel3dof", fmi, interface=interface)
+    fmu = ensure_python_fmu(model) if model == "otter" else ensure_fmu(model, fmi, interface=interface)
+    inputs, outputs = PORTS[model]
 
     def opened() -> Plant:
-        return open_plant(fmu, inputs=VESSEL_INPUTS, outputs=VESSEL_OUTPUTS, interface=interface,
-                          solver=SolverSettings())
+        return open_plant(fmu, inputs=inputs, outputs=outputs, interface=interface, solver=SolverSettings())
 
     # co-simulation: the bare calls move the FMU's clock, so they get an instance of their own
     with opened() as plant, opened() as other:
@@ -117,11 +124,11 @@ def measure(fmi: int, interface: str, rounds: int, steps: int) -> tuple[float, f
     return statistics.median(step_us), statistics.median(floor_us), calls
 
 
-def report(fmi: int, interface: str, rounds: int, steps: int) -> None:
-    step_median, floor_median, calls = measure(fmi, interface, rounds, steps)
+def report(model: str, fmi: int, interface: str, rounds: int, steps: int) -> None:
+    step_median, floor_median, calls = measure(model, fmi, interface, rounds, steps)
     ratio = step_median / floor_median
     how = "model exchange, RK4, 1 sub-step" if interface == "me" else "co-simulation, doStep (10 RK4 steps inside)"
-    print(f"vessel3dof FMI {fmi}.0, {how}, h = {H} s")
+    print(f"{model} FMI {fmi}.0, {how}, h = {H} s")
     print(f"  {rounds} rounds x {steps} steps, medians over rounds")
     print(f"  plant.step            {step_median:8.2f} us per macro step")
     print(f"  bare FMI calls        {floor_median:8.2f} us ({calls} calls, {floor_median / calls:.2f} us each)")
@@ -130,15 +137,21 @@ def report(fmi: int, interface: str, rounds: int, steps: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", choices=tuple(PORTS), default="vessel3dof")
     parser.add_argument("--fmi", type=int, choices=(1, 2, 3), default=2)
     parser.add_argument("--interface", choices=("me", "cs"), default="me")
     parser.add_argument("--all", action="store_true", help="every FMI version with both interfaces")
     parser.add_argument("--rounds", type=int, default=31)
     parser.add_argument("--steps", type=int, default=2000)
     args = parser.parse_args()
-    targets = [(v, i) for v in (1, 2, 3) for i in ("me", "cs")] if args.all else [(args.fmi, args.interface)]
-    for fmi, interface in targets:
-        report(fmi, interface, args.rounds, args.steps)
+    if args.all:
+        targets = [("vessel3dof", v, i) for v in (1, 2, 3) for i in ("me", "cs")] + [("otter", 2, "cs")]
+    elif args.model == "otter":  # one FMU: FMI 2.0 co-simulation
+        targets = [("otter", 2, "cs")]
+    else:
+        targets = [(args.model, args.fmi, args.interface)]
+    for model, fmi, interface in targets:
+        report(model, fmi, interface, args.rounds, args.steps)
 
 
 if __name__ == "__main__":

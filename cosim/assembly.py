@@ -11,7 +11,7 @@ from pathlib import Path
 from agents.vessel_agent import VESSEL_OUTPUTS, VesselAgent, VesselPlant
 from cosim.adapters.vessel import AdaptedVesselPlant, check_start, fmu_frame_state
 from cosim.config.resolved import ResolvedFmu
-from cosim.fmu.build import ensure_fmu
+from cosim.fmu.builtin import builtin_fmu
 from cosim.plan import RunPlan, VesselPlan
 from cosim.plant.description import describe
 from cosim.plant.plant import open_plant
@@ -22,7 +22,7 @@ def fmu_file(fmu: ResolvedFmu) -> Path:
     model = fmu.builtin_model
     if model is None:
         return Path(fmu.path)
-    return ensure_fmu(model, fmu.fmi_version or 2, interface=fmu.interface)  # FMI 1: one FMU per interface
+    return builtin_fmu(model, fmu.fmi_version, fmu.interface)
 
 
 def _fmu_start_state(vessel: VesselPlan) -> dict[str, float]:

@@ -18,7 +18,7 @@ from cosim.config.paths import build_path
 from cosim.config.resolved import ResolvedFmu, resolve_fmu
 from cosim.config.scenario import Scenario
 from cosim.errors import CosimError
-from cosim.fmu.build import fmu_path, instantiation_token, token_of
+from cosim.fmu.builtin import builtin_fmu_is_current
 from cosim.fmu.runnable import message
 from cosim.plan import VesselPlan
 
@@ -35,7 +35,7 @@ class PlantCheck:
 def _build(fmu: ResolvedFmu) -> str:
     """Build (or find up to date) one of the project's FMUs as a run would; the line saying which."""
     model, version = fmu.builtin_model or "", fmu.fmi_version or 2
-    fresh = token_of(fmu_path(model, version, interface=fmu.interface)) == instantiation_token(model, version, fmu.interface)
+    fresh = builtin_fmu_is_current(model, version, fmu.interface)
     built = fmu_file(fmu)
     state = "up to date" if fresh else "built"
     return f"building builtin:{model} (FMI {version}) from fmus/{model}: {display_path(str(built))} ({state})"

@@ -21,7 +21,8 @@ from cosim.config.resolved import ResolvedFmu, resolve_fmu
 from cosim.config.scenario import Scenario
 from cosim.controllers.registry import ControllerType, controller_type
 from cosim.controllers.spec import FleetEvaluator
-from cosim.fmu.build import load_spec
+from cosim.fmu.build import BUILTIN_MODELS, load_spec
+from cosim.fmu.builtin import builtin_fmu
 from cosim.plant.description import describe
 
 
@@ -72,10 +73,11 @@ def _declared_parameters(fmu: ResolvedFmu) -> dict[str, float]:
     layer will (archive, description, interface, platform binary), so a broken FMU is reported
     here, in one line, before any agent or log exists."""
     model = fmu.builtin_model
-    if model is not None:
+    if model in BUILTIN_MODELS:  # a C model: its variable table says, without building it
         variables = [(v.name, v.causality, v.start) for v in load_spec(model).variables]
     else:
-        description = describe(fmu.path, fmu.interface, fmu.fmi_version).model
+        path = fmu.path if model is None else builtin_fmu(model, fmu.fmi_version, fmu.interface)
+        description = describe(path, fmu.interface, fmu.fmi_version).model
         variables = [(v.name, v.causality, v.start) for v in description.modelVariables]
     declared = {}
     for name, causality, start in variables:

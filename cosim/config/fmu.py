@@ -32,7 +32,7 @@ from cosim.config.fields import (
     unknown_key,
 )
 from cosim.config.messages import display_path, show
-from cosim.fmu.build import BUILTIN_MODELS
+from cosim.fmu.builtin import BUILTIN_FMUS
 
 BUILTIN_PREFIX = "builtin:"
 
@@ -346,7 +346,7 @@ class FmuSpec(StrictModel):
     def _path_exists(cls, value: str) -> str:
         if value.startswith(BUILTIN_PREFIX):
             model = value[len(BUILTIN_PREFIX):]
-            available = BUILTIN_MODELS
+            available = BUILTIN_FMUS
             if model not in available:
                 raise located(
                     f"unknown builtin model {model!r}{suggestion(model, available)}"

@@ -7,7 +7,9 @@ import zipfile
 from pathlib import Path
 
 from cosim.errors import FmuError
-from cosim.fmu.build import BUILTIN_MODELS, FMI_VERSIONS, build_fmu
+from cosim.fmu.build import FMI1_INTERFACES, FMI_VERSIONS, build_fmu
+from cosim.fmu.builtin import BUILTIN_FMUS
+from cosim.fmu.python_models import PYTHON_MODELS, build_python_fmu
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,8 +17,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     verbs = fmu.add_subparsers(dest="fmu_verb", required=True, metavar="ACTION")
 
     build = verbs.add_parser("build", help="compile the project's FMUs from fmus/ (cached unless --force)")
-    build.add_argument("--model", default="all", choices=(*BUILTIN_MODELS, "all"), help="model to build (default: all)")
-    build.add_argument("--fmi", default="all", choices=("2", "3", "all"), help="FMI version (default: all)")
+    build.add_argument("--model", default="all", choices=(*BUILTIN_FMUS, "all"), help="model to build (default: all)")
+    build.add_argument("--fmi", default="all", choices=("1", "2", "3", "all"),
+                       help="FMI version of the C models (default: all; FMI 1 as both ME and CS FMUs)")
     build.add_argument("--force", action="store_true", help="rebuild even if the cached FMU is up to date")
     build.set_defaults(handler=_build)
 
@@ -32,11 +35,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
-    models = BUILTIN_MODELS if args.model == "all" else (args.model,)
+    models = BUILTIN_FMUS if args.model == "all" else (args.model,)
     versions = FMI_VERSIONS if args.fmi == "all" else (int(args.fmi),)
     for model in models:
+        if model in PYTHON_MODELS:  # one FMU: FMI 2.0 co-simulation, packaged by pythonfmu
+            print(build_python_fmu(model, force=args.force))
+            continue
         for version in versions:
-            print(build_fmu(model, version, force=args.force))
+            for interface in FMI1_INTERFACES if version == 1 else ("auto",):
+                print(build_fmu(model, version, force=args.force, interface=interface))
     return 0
 
 
