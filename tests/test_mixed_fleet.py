@@ -14,6 +14,7 @@ from cosim.controllers.measures import time_to_converge
 from cosim.log.reader import load_run
 from cosim.plan import make_plan
 from cosim.run import run_scenario
+
 from conftest import PAPER_SCENARIO
 
 MIXED = PAPER_SCENARIO.parent / "mixed_fleet.yaml"
