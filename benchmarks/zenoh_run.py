@@ -8,7 +8,11 @@ processes and the same graph, timed in the same run. Goal: at least 80 % of the 
 Beside the rates: the CPU time a tick costs all processes together, and how many cores they
 kept busy (near the machine's core count, CPU time and not message latency sets the rate).
 
-    python benchmarks/zenoh_run.py [--ticks 2000]
+The co-simulation runs secure (`cosim run --transport zenoh`'s default: throw-away keys, the
+orchestrator a TLS router with the run's access control, the agents its clients) and plain
+(`--insecure`: peers on loopback, no TLS), each timed in the same run; `--tls on|off` runs one.
+
+    python benchmarks/zenoh_run.py [--ticks 2000] [--tls both|on|off]
 """
 
 from __future__ import annotations
@@ -30,14 +34,15 @@ from cosim.run import run_scenario
 from process_cpu import TickMeter
 
 
-def co_simulation(config: Path, ticks: int, folder: Path) -> tuple[TickMeter, list[tuple[int, int]]]:
+def co_simulation(config: Path, ticks: int, folder: Path, secure: bool) -> tuple[TickMeter, list[tuple[int, int]]]:
     """(rate and CPU per tick of the co-simulation over Zenoh, its directed edges as vessel indices)."""
     probe = load_scenario(config)
     scenario = load_scenario(
         config, [f"time.duration={(ticks - 1) * probe.time.step}", "transport.kind=zenoh", "log.figures=false"]
     )
     meter = TickMeter(last_tick=scenario.steps)
-    run_scenario(scenario, log_path=folder / f"{scenario.name}.mcap", on_step=meter)
+    log = folder / f"{scenario.name}-{'tls' if secure else 'plain'}.mcap"
+    run_scenario(scenario, log_path=log, on_step=meter, secure=secure)
     edges = [pair for a, b in scenario.edge_indices() for pair in ((a, b), (b, a))]
     return meter, edges
 
@@ -45,21 +50,29 @@ def co_simulation(config: Path, ticks: int, folder: Path) -> tuple[TickMeter, li
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--tls", choices=("both", "on", "off"), default="both",
+                        help="the co-simulation over TLS with access control, plain, or both (default)")
     args = parser.parse_args()
+    variants = {"both": (True, False), "on": (True,), "off": (False,)}[args.tls]
     with tempfile.TemporaryDirectory() as folder:
         for config in (CONFIGS / "paper.yaml", CONFIGS / "ring8.yaml"):
-            run, edges = co_simulation(config, args.ticks, Path(folder))
+            runs = {}
+            for secure in variants:
+                runs[secure], edges = co_simulation(config, args.ticks, Path(folder), secure)
             n = len(load_scenario(config).vessels)
             barrier = bare_barrier(n, edges, args.ticks, zenoh_mode="peer")
-            print(
-                f"{config.name:12s} {n} agent processes: co-simulation {run.rate():6.0f} ticks/s, "
-                f"bare barrier {barrier.rate():6.0f} ticks/s, ratio {run.rate() / barrier.rate():5.1%} (goal >= 80 %)"
-            )
-            print(
-                f"{'':12s} CPU per tick, all processes: co-simulation {1e6 * run.cpu_per_tick():5.0f} us, "
-                f"bare barrier {1e6 * barrier.cpu_per_tick():5.0f} us (ratio {barrier.cpu_per_tick() / run.cpu_per_tick():5.1%}); "
-                f"cores busy: {run.cores_busy():.2f} and {barrier.cores_busy():.2f} of {os.cpu_count()}"
-            )
+            print(f"{config.name:12s} {n} agent processes; bare barrier (plain peers) {barrier.rate():6.0f} ticks/s, "
+                  f"CPU per tick {1e6 * barrier.cpu_per_tick():5.0f} us, cores busy {barrier.cores_busy():.2f} of {os.cpu_count()}")
+            for secure, run in runs.items():
+                label = "TLS + ACL (router, clients)" if secure else "plain (peer mesh)"
+                print(
+                    f"{'':12s} co-simulation {label:28s} {run.rate():6.0f} ticks/s, ratio to barrier "
+                    f"{run.rate() / barrier.rate():5.1%} (goal >= 80 %); CPU per tick {1e6 * run.cpu_per_tick():5.0f} us; "
+                    f"cores busy {run.cores_busy():.2f}"
+                )
+            if len(runs) == 2:
+                print(f"{'':12s} TLS costs {runs[True].cpu_per_tick() / runs[False].cpu_per_tick() - 1:+.1%} CPU per tick, "
+                      f"{runs[True].rate() / runs[False].rate() - 1:+.1%} rate")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from cosim.errors import CosimError
 VERB_MODULES = [
     "cosim.run_cli",
     "cosim.distributed_cli",
+    "cosim.keys_cli",
     "cosim.config.cli",
     "cosim.batch.cli",
     "cosim.fmu.cli",

@@ -1,21 +1,37 @@
-"""Verbs for runs across machines: `cosim agent` (one vessel here) and `cosim orchestrate`."""
+"""Verbs for runs across machines: `cosim agent` (one vessel here) and `cosim orchestrate`.
+
+With the run's keys (`--keys DIR` or the scenario's `transport.zenoh.tls`) every session is
+mutual TLS against the run's CA: the orchestrator is the run's router, applying its access
+control, and each agent its client. Without keys, listening beyond loopback needs `--insecure`.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cosim.config.loading import load_scenario
+from cosim.config.scenario import Scenario
 from cosim.controllers.registry import controller_type
 from cosim.errors import ConfigError
 from cosim.run_cli import add_scenario_arguments, console, print_summary
 
+if TYPE_CHECKING:
+    from cosim.security.certificates import KeyFolder, TlsIdentity
+
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-id", required=True, help="run id shared by the orchestrator and all its agents")
-    parser.add_argument("--mode", choices=("peer", "client", "router"), help="zenoh session mode (default: the scenario's)")
-    parser.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
-    parser.add_argument("--connect", action="append", metavar="ENDPOINT", help="endpoint to connect to, e.g. tcp/10.0.0.1:7447 (repeatable)")
+    parser.add_argument("--mode", choices=("peer", "client", "router"), help="zenoh session mode (default: the scenario's; with keys: router for the orchestrator, client for an agent)")
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on, e.g. tls/0.0.0.0:7447 (repeatable)")
+    parser.add_argument("--connect", action="append", metavar="ENDPOINT", help="endpoint to connect to, e.g. tls/10.0.0.1:7447 (repeatable)")
+    add_security_arguments(parser)
+
+
+def add_security_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--keys", type=Path, metavar="DIR", help="the run's key folder (cosim keys init): mutual TLS and per-edge access control (default: the scenario's transport.zenoh.tls)")
+    parser.add_argument("--insecure", action="store_true", help="allow plain TCP on endpoints other machines can reach: anyone who reaches them can join the run")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -33,10 +49,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     orchestrate.set_defaults(handler=orchestrate_verb)
 
 
+def key_folder(args: argparse.Namespace, scenario: Scenario) -> KeyFolder | None:
+    """The run's keys: `--keys`, else the scenario's `transport.zenoh.tls`, else none."""
+    # lazy: cryptography is a twentieth of a second of start-up the other verbs skip
+    from cosim.security.certificates import KeyFolder
+
+    folder = args.keys if args.keys is not None else scenario.transport.zenoh.tls
+    if folder is None:
+        return None
+    if args.insecure:
+        raise ConfigError("--insecure and the run's keys exclude each other: with keys every link is TLS")
+    return KeyFolder(folder)
+
+
+def identity(keys: KeyFolder | None, name: str) -> TlsIdentity | None:
+    return None if keys is None else keys.identity(name)
+
+
 def agent_verb(args: argparse.Namespace) -> int:
     # lazy: the plan, the plant layer and zenoh are a second of start-up the other verbs skip
     from cosim.assembly import build_agent
-    from cosim.local_agents import zenoh_settings
+    from cosim.local_agents import check_server_names, zenoh_settings
     from cosim.plan import make_plan
     from cosim.transport.zenoh_agent import run_agent
 
@@ -44,7 +77,13 @@ def agent_verb(args: argparse.Namespace) -> int:
     ids = [v.id for v in scenario.vessels]
     if args.vessel not in ids:
         raise ConfigError(f"{args.scenario}: vessels: no vessel {args.vessel!r} (vessels: {', '.join(ids)})")
-    settings = zenoh_settings(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
+    keys = key_folder(args, scenario)
+    settings = zenoh_settings(
+        scenario, mode=args.mode, listen=args.listen, connect=args.connect,
+        tls=identity(keys, args.vessel), insecure=args.insecure,
+    )
+    if keys is not None:
+        check_server_names(keys, settings.connect, "connect")
     agent = build_agent(make_plan(scenario), args.vessel)
     try:
         ticks = run_agent(
@@ -61,12 +100,22 @@ def agent_verb(args: argparse.Namespace) -> int:
 
 def orchestrate_verb(args: argparse.Namespace) -> int:
     # lazy: the run's imports (zenoh, mcap, the plant layer) are a second of start-up
-    from cosim.local_agents import zenoh_settings
+    from cosim.local_agents import check_server_names, zenoh_settings
     from cosim.run import run_scenario
+    from cosim.security.certificates import ORCHESTRATOR
 
     scenario = load_scenario(args.scenario, args.overrides)
-    settings = zenoh_settings(scenario, mode=args.mode, listen=args.listen, connect=args.connect)
-    console.print(f"run {args.run_id}: waiting for agents {', '.join(v.id for v in scenario.vessels)}")
+    keys = key_folder(args, scenario)
+    settings = zenoh_settings(
+        scenario, mode=args.mode, listen=args.listen, connect=args.connect,
+        tls=identity(keys, ORCHESTRATOR), insecure=args.insecure,
+    )
+    if keys is not None:
+        if not settings.listen:
+            raise ConfigError("the orchestrator of a run with keys is its router: give --listen tls/HOST:PORT")
+        check_server_names(keys, settings.listen, "listen")
+    security = "mutual TLS, per-edge access control" if keys is not None else "plain, no TLS"
+    console.print(f"run {args.run_id}: waiting for agents {', '.join(v.id for v in scenario.vessels)} ({security})")
     result = run_scenario(
         scenario, run_id=args.run_id, log_path=args.log,
         figures=False if args.no_figures else None, zenoh=settings,

@@ -21,14 +21,13 @@ import numpy as np
 
 from cosim.assembly import build_agents, close_agents, fmu_file
 from cosim.config.scenario import Scenario
-from cosim.local_agents import LOOPBACK, free_loopback_ports, local_agents, tcp_endpoint, zenoh_settings
+from cosim.local_agents import spawned_orchestrator
 from cosim.log.reader import RunLog, load_run
 from cosim.log.writer import RunLogWriter, finish_on_signals
 from cosim.plan import RunPlan, make_plan
 from cosim.step_recorder import StepRecorder
 from cosim.transport.inprocess import InProcessTransport
 from cosim.transport.lockstep import Transport, drive
-from cosim.transport.protocol import Mailbox
 from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
 from cosim.transport.zenoh_session import ZenohSettings
 
@@ -61,7 +60,8 @@ def path_drawings(plan: RunPlan) -> dict[str, np.ndarray]:
     return drawings
 
 
-def open_log(plan: RunPlan, run_id: str, log_path: Path) -> RunLogWriter:
+def open_log(plan: RunPlan, run_id: str, log_path: Path, sessions: dict[str, str] | None = None) -> RunLogWriter:
+    """The run's log; `sessions` (vessel -> Zenoh session id) gives each edge's source session."""
     scenario = plan.scenario
     return RunLogWriter(
         log_path,
@@ -76,18 +76,19 @@ def open_log(plan: RunPlan, run_id: str, log_path: Path) -> RunLogWriter:
         paths=path_drawings(plan),
         edge_payload_length=plan.controller.message_size,
         flush_every=scenario.log.flush_every,
+        edge_sources={(a, b): sessions[a] for a, b in plan.edges if a in sessions} if sessions else None,
     )
 
 
 @contextmanager
-def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None) -> Iterator[Transport]:
+def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None, *, secure: bool = True) -> Iterator[Transport]:
     """The run's agents behind one `Transport`: hosted here (in process), spawned here as
-    processes over Zenoh, or started elsewhere (`zenoh` settings given: this is their
-    orchestrator)."""
+    processes over Zenoh (over TLS with throw-away keys unless not `secure`), or started
+    elsewhere (`zenoh` settings given: this is their orchestrator)."""
     scenario = plan.scenario
     timeouts = {"deadline": scenario.transport.deadline, "start_timeout": scenario.transport.start_timeout}
     if zenoh is not None:
-        with ZenohOrchestrator(plan.ids, zenoh.run_keys(run_id), zenoh, **timeouts) as orchestrator:
+        with ZenohOrchestrator(plan.ids, zenoh.run_keys(run_id), zenoh, edges=plan.edges, **timeouts) as orchestrator:
             yield orchestrator
     elif scenario.transport.kind == "inprocess":
         agents = build_agents(plan)
@@ -98,12 +99,7 @@ def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None) -> I
     else:
         for vessel in plan.vessels:
             fmu_file(vessel.fmu)  # build the project's FMUs once, before the agents race for them
-        endpoint = tcp_endpoint(LOOPBACK, free_loopback_ports(1)[0])
-        settings = zenoh_settings(scenario, mode="peer", listen=[endpoint], connect=[])
-        mailbox = Mailbox()
-        with local_agents(scenario, run_id, mailbox, endpoint), ZenohOrchestrator(
-            plan.ids, settings.run_keys(run_id), settings, mailbox=mailbox, **timeouts
-        ) as orchestrator:
+        with spawned_orchestrator(plan, run_id, secure=secure, **timeouts) as orchestrator:
             yield orchestrator
 
 
@@ -115,19 +111,21 @@ def run_scenario(
     on_step: Callable[[int], None] | None = None,
     figures: bool | None = None,
     zenoh: ZenohSettings | None = None,
+    secure: bool = True,
 ) -> RunResult:
     """Run `scenario`; ticks 0..steps, the last one only recorded.
 
-    In process by default; over Zenoh with agents spawned here when the scenario says so; with
-    `zenoh` settings, as the orchestrator of agents started elsewhere (`cosim agent`).
+    In process by default; over Zenoh with agents spawned here when the scenario says so (over
+    TLS with throw-away keys unless not `secure`); with `zenoh` settings, as the orchestrator of
+    agents started elsewhere (`cosim agent`).
     """
     run_id = run_id or new_run_id()
     log_path = Path(log_path) if log_path is not None else scenario.log_path(run_id)
     started = time.perf_counter()
     plan = make_plan(scenario)
-    with open_transport(plan, run_id, zenoh) as transport:
+    with open_transport(plan, run_id, zenoh, secure=secure) as transport:
         transport.start()
-        with open_log(plan, run_id, log_path) as writer, finish_on_signals(writer):
+        with open_log(plan, run_id, log_path, transport.sessions()) as writer, finish_on_signals(writer):
             recorder = StepRecorder(plan, writer, on_step)
             drive(transport, plan.ticks, recorder)
     wall_time = time.perf_counter() - started

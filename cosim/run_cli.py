@@ -33,6 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     run.add_argument("--run-id", help="run id (default: UTC time + random tag)")
     run.add_argument("--log", type=Path, help="MCAP file to write (default: the scenario's log.path)")
     run.add_argument("--no-figures", action="store_true", help="skip the trajectory and error figures")
+    run.add_argument("--keys", type=Path, metavar="DIR", help="--transport zenoh: the run's key folder (default: throw-away keys made for the run)")
+    run.add_argument("--insecure", action="store_true", help="--transport zenoh: plain peers on loopback, no TLS")
     run.set_defaults(handler=run_command)
 
     summarize = subparsers.add_parser("summarize", help="print the summary table of a run log")
@@ -51,6 +53,10 @@ def run_command(args: argparse.Namespace) -> int:
     overrides = list(args.overrides)
     if args.transport:
         overrides.append(f"transport.kind={args.transport}")
+    if args.keys is not None:
+        if args.insecure:
+            raise CosimError("--insecure and --keys exclude each other: with keys every link is TLS")
+        overrides.append(f"transport.zenoh.tls={args.keys}")
     scenario = load_scenario(args.scenario, overrides)
     with Progress(
         TextColumn(f"[bold]{scenario.name}[/]"), BarColumn(), MofNCompleteColumn(),
@@ -60,7 +66,7 @@ def run_command(args: argparse.Namespace) -> int:
         result = run_scenario(
             scenario, run_id=args.run_id, log_path=args.log,
             on_step=lambda tick: progress.update(task, completed=tick + 1),
-            figures=False if args.no_figures else None,
+            figures=False if args.no_figures else None, secure=not args.insecure,
         )
     print_summary(controller_type(scenario.controller.type), result.log, result.metrics)
     console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)", soft_wrap=True)

@@ -6,6 +6,7 @@ is bounded. Zenoh traffic stays on loopback or inside network namespaces the tes
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -133,32 +134,67 @@ def test_one_process_per_vessel_over_zenoh_equals_in_process(paper_run: RunLog, 
 
 
 @pytest.mark.netns
-def test_agents_in_other_network_namespaces_give_the_same_result(paper_run: RunLog, tmp_path: Path) -> None:
-    """Orchestrator on one namespace host, the agents on two others, over a veth bridge."""
+@pytest.mark.parametrize("secure", [True, False], ids=["mutual TLS", "plain, --insecure"])
+def test_agents_in_other_network_namespaces_give_the_same_result(paper_run: RunLog, tmp_path: Path, secure: bool) -> None:
+    """Orchestrator on one namespace host, the agents on two others, over a veth bridge: with the
+    run's keys a TLS router and its clients, else a plain peer mesh (refused without --insecure)."""
     require_netns()
     log = tmp_path / "netns.mcap"
     with netns_lab(3) as lab:
         clock_host, host_a, host_b = lab.hosts
-        clock_endpoint = clock_host.endpoint(7447)
+        if secure:
+            keys = tmp_path / "keys"
+            made = subprocess.run(cosim("keys", "init", str(keys), str(PAPER_SCENARIO), "--host", clock_host.address),
+                                  capture_output=True, text=True, timeout=60)
+            assert made.returncode == 0, made.stderr
+            clock_endpoint = clock_host.endpoint(7447).replace("tcp/", "tls/")
+            security = ["--keys", str(keys)]
+        else:
+            clock_endpoint = clock_host.endpoint(7447)
+            security = ["--insecure"]
         orchestrator = lab.run(
             clock_host,
             cosim("orchestrate", str(PAPER_SCENARIO), "--run-id", "netns", "--listen", clock_endpoint,
-                  "--log", str(log), "--no-figures"),
+                  "--log", str(log), "--no-figures", *security),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
         )
         for vessel, host, port in (("v1", host_a, 7450), ("v2", host_b, 7451), ("v3", host_a, 7452)):
+            listen = [] if secure else ["--listen", host.endpoint(port)]
             lab.run(
                 host,
                 cosim("agent", str(PAPER_SCENARIO), "--vessel", vessel, "--run-id", "netns",
-                      "--listen", host.endpoint(port), "--connect", clock_endpoint),
+                      *listen, "--connect", clock_endpoint, *security),
                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
             )
         _, errors = orchestrator.communicate(timeout=600)
         assert orchestrator.returncode == 0, errors
+        assert ("mutual TLS, per-edge access control" in errors) is secure
         for agent in lab.processes[1:]:
             _, agent_errors = agent.communicate(timeout=60)
             assert agent.returncode == 0, agent_errors
-    assert_same_steps(load_run(log), paper_run)
+    run = load_run(log)
+    assert_same_steps(run, paper_run)
+    assert json.loads(run.run["edge_sources"]).keys() == {"v1->v2", "v2->v1", "v2->v3", "v3->v2"}
+
+
+@pytest.mark.netns
+def test_listening_beyond_loopback_without_tls_is_refused_in_one_line(tmp_path: Path) -> None:
+    """(Inside a namespace of its own, so that not even a broken check could open a port here.)"""
+    require_netns()
+    with netns_lab(1) as lab:
+        refused = lab.run(
+            lab.hosts[0],
+            cosim("orchestrate", str(PAPER_SCENARIO), "--run-id", "open", "--listen", "tcp/0.0.0.0:7447",
+                  "--log", str(tmp_path / "never.mcap")),
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=scratch(tmp_path),
+        )
+        _, errors = refused.communicate(timeout=60)
+    assert refused.returncode == 2
+    assert errors.strip() == (
+        "cosim: error: refusing to listen on tcp/0.0.0.0:7447 without TLS: anyone who reaches it could join "
+        "the run, read it and steer any vessel; give the run's keys (--keys DIR, see `cosim keys init`) or pass --insecure"
+    )
+    assert not (tmp_path / "never.mcap").exists()
 
 
 def start_zenoh_run(log: Path, *overrides: str) -> subprocess.Popen:

@@ -9,6 +9,7 @@ uses loopback endpoints only.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import threading
@@ -550,21 +551,55 @@ def test_agents_exit_when_the_orchestrator_is_killed(processes):
     assert time.monotonic() - killed_at < 5.0
 
 
-def test_stale_frames_on_the_wire_are_never_used(processes):
-    """A foreign writer replays frames of ticks already stepped on an agent's in-edge: results stay exact."""
+def intruder_on_edge(processes, run_id: str, claim_v1: bool) -> tuple[str, str, list[list[bytes]], dict]:
+    """LINE over a peer mesh, a foreign session on the orchestrator's endpoint replaying frames of
+    ticks already stepped on v2's in-edge from v1 (with no id, or claiming v1's session).
+    Returns (the run's fault, the intruder's session id, the records taken, the agents)."""
     (port,) = free_loopback_ports(1)
-    agents = start_agents(processes, LINE, "replay", mode="peer", router_port=port)
+    agents = start_agents(processes, LINE, run_id, mode="peer", router_port=port)
     settings = ZenohSettings(listen=[endpoint(port)])
-    keys = RunKeys("cosim", "replay")
+    keys = RunKeys("cosim", run_id)
     history: list[list[bytes]] = []
     with open_session(ZenohSettings(connect=[endpoint(port)])) as intruder:
+        v1_tokens: list[str] = []
+        watch = intruder.liveliness().declare_subscriber(
+            keys.agent_alive_any("v1"), lambda sample: v1_tokens.append(str(sample.key_expr)), history=True
+        )
         junk = intruder.declare_publisher(keys.edge("v1", "v2"), congestion_control=zenoh.CongestionControl.BLOCK)
 
         def on_records(tick: int, records: dict[str, bytes]) -> None:
             history.append(list(records.values()))
-            junk.put(frames.pack(tick, b"\xff" * 8))  # v2 has stepped this tick: stale on arrival
+            if claim_v1 and not v1_tokens:
+                return  # not yet told which session v1 is
+            claimed = v1_tokens[0].rsplit("/", 1)[1].encode() if claim_v1 else None
+            junk.put(frames.pack(tick, b"\xff" * 8), attachment=claimed)  # v2 has stepped this tick: stale on arrival
 
-        orchestrate_zenoh(LINE.vessels, keys, settings, 40, on_records)
-    assert_matches_references(LINE, history, 40)
-    for process in agents.values():
-        assert wait_exit(process, timeout=10)[0] == 0
+        with pytest.raises(RunFault) as fault:
+            orchestrate_zenoh(LINE.vessels, keys, settings, 5000, on_records)
+        watch.undeclare()
+        intruder_id = str(intruder.zid())
+    return str(fault.value), intruder_id, history, agents
+
+
+def test_a_foreign_writer_on_an_edge_is_named_and_never_used(processes):
+    """Frames from another session than the sender's, even of ticks already stepped: the run
+    stops, naming the key and the intruder's session; every record taken is exact."""
+    message, intruder, history, agents = intruder_on_edge(processes, "replay", claim_v1=False)
+    assert re.fullmatch(
+        r"agent v2: intruder on cosim/replay/edge/v1/v2: a frame for tick \d+ from a session that gives no id, "
+        rf"but agent v1 is session [0-9a-f]+; connected to the orchestrator and no agent: session {intruder}",
+        message,
+    ), message
+    assert history and history == step_in_process(LINE, len(history))
+    for vessel, process in agents.items():
+        assert wait_exit(process, timeout=10)[0] == 1, vessel
+
+
+def test_a_replay_claiming_the_senders_session_is_a_second_frame_for_its_tick(processes):
+    message, intruder, history, _ = intruder_on_edge(processes, "replay-as-v1", claim_v1=True)
+    assert re.fullmatch(
+        r"agent v2: intruder on cosim/replay-as-v1/edge/v1/v2: a second frame for tick \d+, from session [0-9a-f]+ "
+        rf"\(agent v1's own id: a replay or a forgery\); connected to the orchestrator and no agent: session {intruder}",
+        message,
+    ), message
+    assert history and history == step_in_process(LINE, len(history))

@@ -49,10 +49,16 @@ LOG_PLACEHOLDERS = ("name", "run_id", "seed")
 
 
 class TimeSpec(StrictModel):
-    """Lockstep clock: macro step h and run length, both in seconds."""
+    """Lockstep clock: macro step h (the communication step: one exchange and one record per
+    tick) and run length, both in seconds; and the control step, at which each agent runs its
+    law and steps its plant between exchanges, neighbours' data held (default: h; it must
+    divide h)."""
 
     step: PositiveNumber = 0.1
     duration: PositiveNumber = 600.0
+    # Left out of the resolved scenario when not set, so that scenarios (and the case ids hashed
+    # from them) stay as they were before the key.
+    control_step: PositiveNumber | None = Field(default=None, exclude_if=lambda v: v is None)
 
     @model_validator(mode="after")
     def _whole_number_of_steps(self) -> TimeSpec:
@@ -63,11 +69,29 @@ class TimeSpec(StrictModel):
                 f"got {self.duration:g} s = {ratio:.10g} steps",
                 ("duration",),
             )
+        if self.control_step is not None:
+            ratio = self.step / self.control_step
+            if abs(ratio - round(ratio)) > STEP_TOLERANCE * ratio or round(ratio) < 1:
+                raise located(
+                    f"expected a divisor of time.step = {self.step:g} s, got {self.control_step:g} s",
+                    ("control_step",),
+                )
         return self
 
     @property
     def steps(self) -> int:
         return round(self.duration / self.step)
+
+    @property
+    def control_period(self) -> float:
+        """The control step in seconds: `control_step`, or `step` when it is not set or is
+        `step` to within the tolerance (one sub-step: the run is the one without the key)."""
+        return self.step if self.sub_steps == 1 else self.control_step
+
+    @property
+    def sub_steps(self) -> int:
+        """Control steps per macro step (1 when `control_step` is not set)."""
+        return 1 if self.control_step is None else round(self.step / self.control_step)
 
 
 class CurrentSpec(StrictModel):
@@ -217,12 +241,24 @@ def _key_prefix(value: object) -> object:
 Endpoint = pattern_text(r"[a-z][a-z0-9-]*/\S+", "an endpoint like 'tcp/127.0.0.1:7447'")
 
 
+def _key_folder(value: object) -> object:
+    """The run's key folder (`cosim keys init`), made absolute against the working directory."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not value.strip():
+        raise expected("a key folder made by `cosim keys init`, or null")
+    return str(Path(value).expanduser().resolve())
+
+
 class ZenohSpec(StrictModel):
     prefix: Annotated[str, BeforeValidator(_key_prefix)] = "cosim"
     mode: Literal["peer", "client", "router"] = "peer"
     listen: tuple[Endpoint, ...] = ()
     connect: tuple[Endpoint, ...] = ()
     multicast_scouting: Flag = False
+    # Mutual TLS with per-edge access control (README "Security"); left out of the resolved
+    # scenario when not set, so that scenarios (and case ids hashed from them) stay as they were.
+    tls: Annotated[str | None, BeforeValidator(_key_folder)] = Field(default=None, exclude_if=lambda v: v is None)
 
 
 class TransportSpec(StrictModel):

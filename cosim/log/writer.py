@@ -112,6 +112,7 @@ class RunLogWriter:
         paths: Mapping[str, np.ndarray],
         edge_payload_length: int = 1,
         flush_every: int = 1,
+        edge_sources: Mapping[tuple[str, str], str] | None = None,
     ) -> None:
         self.path = Path(path)
         self._vessel_ids = self._check_vessel_ids(vessel_ids)
@@ -138,6 +139,9 @@ class RunLogWriter:
             len(self._edge_list) * edge_payload_length,
         )
         self._flush_every = flush_every
+        # Which session each edge's messages came from (run metadata `edge_sources`, JSON
+        # {"source->destination": session id}): once per run, nothing on the per-step path.
+        self._edge_sources = self._check_edge_sources(edge_sources)
 
         self._closed = False
         self._busy = False
@@ -211,6 +215,14 @@ class RunLogWriter:
             checked.add((source, destination))
         return sorted(checked, key=lambda edge: (rank[edge[0]], rank[edge[1]]))
 
+    def _check_edge_sources(self, sources: Mapping[tuple[str, str], str] | None) -> dict[str, str] | None:
+        if sources is None:
+            return None
+        unknown = set(sources) - set(self._edge_list)
+        if unknown:
+            raise ValueError(f"edge_sources names edges the log does not have: {sorted(unknown)}")
+        return {f"{a}->{b}": str(sources[(a, b)]) for a, b in self._edge_list if (a, b) in sources}
+
     def _check_paths(self, paths: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         if set(paths) != set(self._vessel_ids):
             raise ValueError(f"paths are given for {sorted(paths)}, expected one per vessel {self._vessel_ids}")
@@ -236,10 +248,10 @@ class RunLogWriter:
             media_type=topics.SCENARIO_MEDIA_TYPE,
             data=scenario_yaml.encode(),
         )
-        self._mcap.add_metadata(
-            topics.RUN_METADATA,
-            {"run_id": run_id, "scenario_name": scenario_name, "seed": str(seed), "created_by": LIBRARY},
-        )
+        run = {"run_id": run_id, "scenario_name": scenario_name, "seed": str(seed), "created_by": LIBRARY}
+        if self._edge_sources is not None:
+            run["edge_sources"] = json.dumps(self._edge_sources)
+        self._mcap.add_metadata(topics.RUN_METADATA, run)
         self._mcap.add_metadata(
             topics.LAYOUT_METADATA,
             {

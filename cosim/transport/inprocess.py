@@ -35,3 +35,6 @@ class InProcessTransport:
                 raise LookupError(f"agent {vessel_id}: no message from {', '.join(missing)} for tick {tick}")
             records[vessel_id] = cycle.step(tick)
         return records
+
+    def sessions(self) -> dict[str, str]:
+        return {}

@@ -60,6 +60,11 @@ class Transport(Protocol):
         """Every agent's record of tick `tick`, in vessel order."""
         ...
 
+    def sessions(self) -> dict[str, str]:
+        """The session each vessel's messages came from (its Zenoh session id), once started;
+        empty where nothing crosses a network."""
+        ...
+
 
 def drive(transport: Transport, ticks: int, on_records: Callable[[int, dict[str, bytes]], None]) -> None:
     """Clock `ticks` ticks (0..ticks-1) and hand every tick's records on."""

@@ -21,6 +21,10 @@ from typing import NamedTuple, Protocol, runtime_checkable
 # neighbours and the orchestrator are alive; clock me". Negative, so it is never a real tick.
 READY_TICK = -2
 
+# A frame with this tick on an agent's record key says: "I stop for this fault" (the payload,
+# UTF-8): an intruder it saw, say, which the orchestrator then names for the whole run.
+FAULT_TICK = -3
+
 # The stop reason of a run that went through all its ticks. Any other reason is a fault.
 COMPLETED = "completed"
 
@@ -117,6 +121,7 @@ class Event(NamedTuple):
     kind: EventKind
     source: str
     data: bytes
+    origin: bytes = b""  # a frame's sending session id, as its attachment says (b"": none)
 
 
 class Mailbox:

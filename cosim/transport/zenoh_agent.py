@@ -4,11 +4,17 @@ Start-up is gated on liveliness so that no message is sent before its receiver c
 the agent declares its subscribers, then its token; it reports ready only once the tokens of
 all its neighbours and of the orchestrator are visible (a token is declared after its owner's
 subscribers, so seeing it means those subscribers are known here too).
+
+The tokens also name their sessions: every frame the agent takes must come from the session of
+its sender's token and be the only one for its tick (`cosim.transport.sources`). An intrusion
+is reported to the orchestrator on the agent's record key before the agent stops, so the run
+fails naming the key and the intruder's session.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 
 import zenoh
@@ -19,20 +25,25 @@ from cosim.transport.keys import RunKeys
 from cosim.transport.lockstep import AgentCycle
 from cosim.transport.protocol import (
     COMPLETED,
+    FAULT_TICK,
     READY_TICK,
     AgentStatus,
     Event,
     EventKind,
     Mailbox,
+    Offer,
     Phase,
     StepAgent,
 )
+from cosim.transport.sources import ORCHESTRATOR_ROLE, Intrusion, Sessions, second_frame
 from cosim.transport.zenoh_session import (
+    TLS_REFUSAL_HINT,
+    LockstepPublisher,
     ZenohSettings,
     check_prefix,
     declare_lockstep_publisher,
     open_session,
-    status_key,
+    session_id,
     subscribe_frames,
     subscribe_liveliness,
 )
@@ -40,6 +51,10 @@ from cosim.transport.zenoh_session import (
 # After the orchestrator's token vanishes, how long a stop it sent just before may still be in
 # flight (it travels on another subscriber than the liveliness news).
 _STOP_GRACE = 0.5
+
+# After reporting an intrusion, how long to wait for the orchestrator's stop before leaving (so
+# the report is not overtaken by the news of this agent's token going).
+_REPORT_GRACE = 2.0
 
 
 class _Stopped(Exception):
@@ -75,15 +90,28 @@ def run_agent(
             declared.enter_context(
                 subscribe_frames(session, keys.edge(source, me), mailbox, EventKind.FRAME, source)
             )
-        declared.enter_context(subscribe_frames(session, keys.clock, mailbox, EventKind.CLOCK, ""))
-        declared.enter_context(subscribe_liveliness(session, keys.agents_alive, mailbox))
-        declared.enter_context(subscribe_liveliness(session, keys.orchestrator_alive, mailbox))
+        declared.enter_context(subscribe_frames(session, keys.clock, mailbox, EventKind.CLOCK, ORCHESTRATOR_ROLE))
+        # Exactly the tokens it needs (its neighbours' and the orchestrator's): what the
+        # access control of a TLS run lets it see.
+        for neighbour in sorted(set(agent.in_neighbours) | set(agent.out_neighbours)):
+            declared.enter_context(subscribe_liveliness(session, keys.agent_alive_any(neighbour), mailbox))
+        declared.enter_context(subscribe_liveliness(session, keys.orchestrator_alive_any, mailbox))
         edges = {target: declare_lockstep_publisher(session, keys.edge(me, target)) for target in agent.out_neighbours}
         record = declare_lockstep_publisher(session, keys.record(me))
         loop = _AgentLoop(agent, keys, mailbox, edges, record)
-        declared.enter_context(session.declare_queryable(status_key(keys, me), loop.answer_status))
-        declared.enter_context(session.liveliness().declare_token(keys.agent_alive(me)))
+        if settings.mode == "client":
+            loop.unreachable = lambda: _unreachable(session, settings)
+        declared.enter_context(session.declare_queryable(keys.status(me), loop.answer_status))
+        declared.enter_context(session.liveliness().declare_token(keys.agent_alive(me, session_id(session))))
         return loop.run(start_timeout, tick_timeout, ticks)
+
+
+def _unreachable(session: zenoh.Session, settings: ZenohSettings) -> str | None:
+    """Why a client sees nobody: it has no session with any router at all."""
+    if list(session.info.routers_zid()):
+        return None
+    hint = f": {TLS_REFUSAL_HINT}" if settings.secure else ""
+    return f"not connected to the orchestrator at {', '.join(settings.connect)}{hint}"
 
 
 class _AgentLoop:
@@ -92,25 +120,43 @@ class _AgentLoop:
         agent: StepAgent,
         keys: RunKeys,
         mailbox: Mailbox,
-        edges: dict[str, zenoh.Publisher],
-        record: zenoh.Publisher,
+        edges: dict[str, LockstepPublisher],
+        record: LockstepPublisher,
     ) -> None:
         self.agent = agent
         self.me = agent.vessel_id
         self.keys = keys
         self.mailbox = mailbox
         self.edges = edges
+        self.publishers = tuple(edges.values())
         self.record = record
         self.cycle = AgentCycle(agent)
-        self.alive: set[str] = set()
+        self.sessions = Sessions()
+        self.in_keys = {source: keys.edge(source, self.me) for source in agent.in_neighbours}
         self.latest_clock = -1
         self.tick = 0
         self.status = AgentStatus(0, Phase.START)  # replaced whole, read by the query thread
+        self.unreachable: Callable[[], str | None] = lambda: None
 
     def answer_status(self, query: zenoh.Query) -> None:
-        query.reply(status_key(self.keys, self.me), self.status.to_bytes())
+        query.reply(self.keys.status(self.me), self.status.to_bytes())
 
     def run(self, start_timeout: float, tick_timeout: float, ticks: int | None) -> int:
+        try:
+            return self._run(start_timeout, tick_timeout, ticks)
+        except Intrusion as intrusion:
+            reason = f"agent {self.me}: {intrusion}"
+            self.record.put(frames.pack(FAULT_TICK, reason.encode()))
+            self._await_stop_after_report()
+            raise Intrusion(reason) from None
+
+    def _await_stop_after_report(self) -> None:
+        deadline = time.monotonic() + _REPORT_GRACE
+        while (event := self.mailbox.next(deadline)) is not None:
+            if event.kind is EventKind.CLOCK and frames.unpack(event.data)[0] == frames.STOP_TICK:
+                return
+
+    def _run(self, start_timeout: float, tick_timeout: float, ticks: int | None) -> int:
         try:
             self._await_start(start_timeout)
             self.record.put(frames.pack(READY_TICK))
@@ -136,14 +182,16 @@ class _AgentLoop:
 
     def _await_start(self, timeout: float) -> None:
         neighbours = sorted(set(self.agent.in_neighbours) | set(self.agent.out_neighbours))
-        needed = {self.keys.agent_alive(n): n for n in neighbours}
-        needed[self.keys.orchestrator_alive] = "the orchestrator"
+        needed = {n: n for n in neighbours}
+        needed[ORCHESTRATOR_ROLE] = "the orchestrator"
         deadline = time.monotonic() + timeout
-        while absent := tuple(name for key, name in needed.items() if key not in self.alive):
+        while absent := tuple(label for name, label in needed.items() if name not in self.sessions):
             self.status = AgentStatus(0, Phase.START, absent)
             if not self._handle_next(deadline):
+                why = self.unreachable()
                 raise RunFault(
-                    f"agent {self.me}: start-up timed out after {timeout} s: no liveliness from {', '.join(absent)}"
+                    f"agent {self.me}: start-up timed out after {timeout} s: "
+                    + (why if why else f"no liveliness from {', '.join(absent)}")
                 )
 
     def _await_stop(self, timeout: float) -> None:
@@ -164,7 +212,7 @@ class _AgentLoop:
             raise RunFault(f"agent {self.me}: clock jumped to tick {self.latest_clock} while at tick {tick}")
 
     def _send(self, frame: bytes) -> None:
-        for publisher in self.edges.values():
+        for publisher in self.publishers:
             publisher.put(frame)
 
     def _compute(self, tick: int, timeout: float) -> bytes:
@@ -189,23 +237,37 @@ class _AgentLoop:
 
     def _handle(self, event: Event) -> None:
         if event.kind is EventKind.FRAME:
-            self.cycle.offer(event.source, event.data)
+            source = event.source
+            if not self.sessions.is_from(source, event.origin):
+                self.sessions.check(source, self.in_keys[source], frames.unpack(event.data)[0], event.origin)
+            if self.cycle.offer(source, event.data) is not Offer.KEPT:
+                raise second_frame(self.in_keys[source], frames.unpack(event.data)[0], event.origin, source)
         elif event.kind is EventKind.CLOCK:
             tick, payload = frames.unpack(event.data)
+            if not self.sessions.is_from(ORCHESTRATOR_ROLE, event.origin):
+                self.sessions.check(ORCHESTRATOR_ROLE, self.keys.clock, tick, event.origin)
             if tick == frames.STOP_TICK:
                 raise _Stopped(payload.decode("utf-8", errors="replace"))
-            self.latest_clock = max(self.latest_clock, tick)
-        elif event.kind is EventKind.ALIVE:
-            self.alive.add(event.source)
-        elif event.kind is EventKind.GONE:
-            self.alive.discard(event.source)
-            if event.source == self.keys.orchestrator_alive:
-                self._orchestrator_lost()
+            if tick != self.latest_clock + 1:  # the clock releases every tick once, in order
+                raise second_frame(self.keys.clock, tick, event.origin, ORCHESTRATOR_ROLE)
+            self.latest_clock = tick
+        elif event.kind in (EventKind.ALIVE, EventKind.GONE):
+            owner = self.keys.token_owner(event.source)
+            if owner is None:
+                return
+            name, session = owner
+            if event.kind is EventKind.ALIVE:
+                self.sessions.alive(name, session)
+            elif self.sessions.gone(name, session) and name == ORCHESTRATOR_ROLE:
+                self._orchestrator_lost(session.encode())
 
-    def _orchestrator_lost(self) -> None:
-        """Take a stop that raced the liveliness news; otherwise the run has lost its clock."""
+    def _orchestrator_lost(self, session: bytes) -> None:
+        """Take a stop (from the orchestrator's session) that raced the liveliness news;
+        otherwise the run has lost its clock."""
         grace = time.monotonic() + _STOP_GRACE
         while (event := self.mailbox.next(grace)) is not None:
-            if event.kind is EventKind.CLOCK and frames.unpack(event.data)[0] == frames.STOP_TICK:
-                self._handle(event)
+            if event.kind is EventKind.CLOCK and event.origin == session:
+                tick, payload = frames.unpack(event.data)
+                if tick == frames.STOP_TICK:
+                    raise _Stopped(payload.decode("utf-8", errors="replace"))
         raise RunFault(f"agent {self.me}: orchestrator lost at tick {self.tick} (liveliness token gone)")

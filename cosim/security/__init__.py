@@ -1,0 +1,1 @@
+"""Keys, certificates and access control of secure distributed runs."""
