@@ -661,7 +661,7 @@ def token_of(fmu: Path) -> str | None:
 
 
 @contextlib.contextmanager
-def _exclusive(target: Path) -> Iterator[None]:
+def exclusive_build(target: Path) -> Iterator[None]:
     """Serialises builds of one FMU across processes; readers never see a half-written file
     because the finished archive is moved into place with os.replace."""
     lock_path = target.with_name(target.name + ".lock")
@@ -690,7 +690,7 @@ def build_fmu(
     target = fmu_path(model, fmi_version, out_dir, interface)
     target.parent.mkdir(parents=True, exist_ok=True)
     token = instantiation_token(model, fmi_version, interface)
-    with _exclusive(target):
+    with exclusive_build(target):
         if not force and token_of(target) == token:
             return target
         with tempfile.TemporaryDirectory(prefix=f".{model}-{label}-", dir=target.parent) as scratch:

@@ -14,19 +14,17 @@ finished archive is moved into place with os.replace, so no reader sees a half-w
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import hashlib
 import os
 import subprocess
 import sys
 import tempfile
 import zipfile
-from collections.abc import Iterator
 from importlib import metadata
 from pathlib import Path
 
 from cosim.errors import FmuError
+from cosim.fmu.build import exclusive_build
 from cosim.locations import FMU_SOURCES, build_dir
 
 # Every folder of fmus/ holding a script of its own name is a Python model.
@@ -79,18 +77,6 @@ def python_fmu_path(name: str, out_dir: Path | None = None) -> Path:
     return (out_dir or build_dir() / "fmus") / f"{name}-fmi{FMI_VERSION}.fmu"
 
 
-@contextlib.contextmanager
-def _exclusive(target: Path) -> Iterator[None]:
-    """One build of `target` at a time across processes (an advisory lock on `target`.lock)."""
-    lock_path = target.with_name(target.name + ".lock")
-    with open(lock_path, "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-
-
 def _run_pythonfmu(name: str, staged: Path, work: Path) -> None:
     """pythonfmu's own command, in a child process: the build imports and instantiates the
     model's module, which must not land in this process's modules and path."""
@@ -112,7 +98,7 @@ def build_python_fmu(name: str, out_dir: Path | None = None, force: bool = False
     digest = source_digest(name)
     target = python_fmu_path(name, out_dir)
     target.parent.mkdir(parents=True, exist_ok=True)
-    with _exclusive(target):
+    with exclusive_build(target):
         if not force and digest_of(target) == digest:
             return target
         with tempfile.TemporaryDirectory(prefix=f".{name}-fmi{FMI_VERSION}-", dir=target.parent) as scratch:
