@@ -7,6 +7,11 @@ in `agents.registry`.
 
 Everything crossing this interface is plain floats (no arrays): it runs for every vessel at
 every tick, and the agent packs the record straight into its bytes.
+
+Per tick the agent calls `control` then `advance` once per control sub-step (h / control_step of
+them, one by default), with the same neighbour messages each time (those of the tick, held), and
+`message` once after the last `advance`. Only the first `control` of a tick is logged; the law
+must take `h` from `advance` and never assume the tick's step.
 """
 
 from __future__ import annotations
@@ -33,5 +38,6 @@ class ControlLaw(Protocol):
         ...
 
     def advance(self, h: float) -> None:
-        """Integrate the law's own states over [t, t+h] from what `control` saw at t."""
+        """Integrate the law's own states over [t, t+h] from what `control` saw at t (h the
+        control step, which may be a fraction of the exchange step)."""
         ...

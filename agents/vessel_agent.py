@@ -4,12 +4,21 @@ It is sans-IO (it never touches a network): a transport hands it the neighbours'
 tick and carries its message and record away. The same object therefore runs in-process and
 inside a Zenoh agent process, which is what makes the two bit-identical.
 
+Multirate: the tick (step h) is the exchange; between two exchanges the agent runs its own loop
+`sub_steps` = h / control_step times (read the plant, the law with the neighbours' messages of
+the tick held, tau held over control_step, plant and law advanced by control_step), as a
+vessel's autopilot runs faster than its radio. The record and the message stay one per tick:
+the record is the first sub-step's, at t_k. Every sub-step's start is (tick n + j) control_step,
+a product of integers and the control step, never a sum; with one sub-step that is tick h, and
+the run is the single-rate one to the bit.
+
 Between the plant's output buffer and the record's bytes everything is plain floats: with
 several agents sharing a core, numpy's per-call overhead on 3-vectors would dominate a tick.
 """
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Mapping, Sequence
 from typing import Protocol
@@ -64,7 +73,10 @@ class VesselAgent:
         layout: RecordLayout,
         step_size: float,
         final_tick: int,
+        control_step: float | None = None,
     ) -> None:
+        """`control_step` (default: `step_size`) must divide `step_size`: `step_size /
+        control_step` is rounded to the number of sub-steps per tick (to 1e-9 relative)."""
         self.vessel_id = vessel_id
         self.in_neighbours = tuple(in_neighbours)
         self.out_neighbours = tuple(out_neighbours)
@@ -72,6 +84,7 @@ class VesselAgent:
         self.law = law
         self.step_size = step_size
         self.final_tick = final_tick
+        self.sub_steps, self.control_step = _sub_steps(vessel_id, step_size, control_step)
         expected = record_fields(law.record_fields, self.in_neighbours, law.message_size)
         if layout.fields != expected:
             raise ValueError(f"{vessel_id}: record layout {layout.fields} is not the law's {expected}")
@@ -79,10 +92,11 @@ class VesselAgent:
         self._message = struct.Struct(f"<{law.message_size}d")
         self._outputs: list[float] = plant.outputs().tolist()
         self._held_inputs: Sequence[float] = (0.0,) * len(VESSEL_INPUTS)
+        self._received: list[tuple[float, ...]] = []  # the tick's neighbour messages, held over its sub-steps
 
     def time_of(self, tick: int) -> float:
         # Multiplying (not accumulating) keeps every tick's time exact and transport-independent.
-        return tick * self.step_size
+        return tick * self.sub_steps * self.control_step
 
     def message(self, tick: int) -> bytes:
         return self._message.pack(*self.law.message())
@@ -95,6 +109,7 @@ class VesselAgent:
             raise ValueError(self._bad_message(inbox)) from None
         tau, law_record = self.law.control(t, self._outputs, received)
         self._held_inputs = tau
+        self._received = received
         flat = [*self._outputs, *tau, *law_record]
         for message in received:
             flat += message
@@ -105,11 +120,32 @@ class VesselAgent:
         return f"{self.vessel_id}: messages must be {self._message.size} bytes, got ({sizes})"
 
     def advance(self, tick: int) -> None:
-        """Step plant and law over [t_k, t_k+1] with the inputs of tick k held; the last tick is
-        only recorded."""
-        if tick < self.final_tick:
-            self._outputs = self.plant.step(self.time_of(tick), self.step_size, self._held_inputs).tolist()
-            self.law.advance(self.step_size)
+        """Step plant and law over [t_k, t_k+1]: the first sub-step with the inputs `step` gave,
+        each further one with the law evaluated anew at its start from the plant's outputs and
+        the tick's neighbour messages, held; the last tick is only recorded."""
+        if tick >= self.final_tick:
+            return
+        plant, law, dt = self.plant, self.law, self.control_step
+        first = tick * self.sub_steps
+        self._outputs = plant.step(first * dt, dt, self._held_inputs).tolist()
+        law.advance(dt)
+        for j in range(first + 1, first + self.sub_steps):
+            t = j * dt
+            tau = law.control(t, self._outputs, self._received)[0]
+            self._outputs = plant.step(t, dt, tau).tolist()
+            law.advance(dt)
 
     def close(self) -> None:
         self.plant.close()
+
+
+def _sub_steps(vessel_id: str, step_size: float, control_step: float | None) -> tuple[int, float]:
+    """(sub-steps per tick, the control step): (1, step_size) for one sub-step, so that such a
+    run is the single-rate one to the bit."""
+    if control_step is None:
+        return 1, step_size
+    ratio = step_size / control_step if control_step > 0.0 else math.inf
+    n = round(ratio) if math.isfinite(ratio) else 0
+    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+        raise ValueError(f"{vessel_id}: control step {control_step!r} s does not divide the step {step_size!r} s")
+    return n, (step_size if n == 1 else control_step)

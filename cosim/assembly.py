@@ -105,7 +105,7 @@ def build_agent(plan: RunPlan, vessel_id: str) -> VesselAgent:
     return VesselAgent(
         vessel.id, plant, law,
         in_neighbours=vessel.neighbours, out_neighbours=vessel.neighbours, layout=vessel.layout,
-        step_size=plan.step, final_tick=plan.scenario.steps,
+        step_size=plan.step, final_tick=plan.scenario.steps, control_step=plan.control_step,
     )
 
 

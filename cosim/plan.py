@@ -56,6 +56,11 @@ class RunPlan:
         return self.scenario.time.step
 
     @property
+    def control_step(self) -> float:
+        """Each agent's own control and plant step between exchanges: divides `step`."""
+        return self.scenario.time.control_period
+
+    @property
     def ticks(self) -> int:
         """Ticks 0..steps: the last one is only recorded."""
         return self.scenario.steps + 1

@@ -229,6 +229,7 @@ def sampled_loop(
     c0: np.ndarray,
     h: float,
     ticks: int,
+    sub_steps: int = 1,
 ) -> Loop:
     """The lockstep discretisation at step h (doc: "Discretisation").
 
@@ -236,6 +237,10 @@ def sampled_loop(
     the order given), computes tau at t_k, advances its 8 controller states by one RK4 step of
     the held system (plant sample and xi_j fixed) and its plant by one RK4 step of eq. 5 with
     tau held. The last tick is evaluated but not advanced, like the log's last record.
+
+    With `sub_steps` = n > 1 (control step h / n, doc: "Control sub-steps") each vessel does that
+    n times per tick, over h / n each: sample, law, one RK4 step each; the neighbours' xi_j(t_k)
+    are held, each moved on by the vessel's own xi - xi(t_k). Only the first is recorded.
     """
     n = len(controllers)
     A = np.zeros((n, n))
@@ -256,9 +261,16 @@ def sampled_loop(
         rows.append((x.copy(), c.copy(), now))
         if tick == ticks:
             break
-        for i, (k, p) in enumerate(zip(controllers, plants)):
-            c[i] = rk4_step(held_controller(k, x[i], [xi[j] for j in neighbours[i]], current, p.phi_u), c[i], h)
-            x[i] = rk4_step(held_force_plant(p, now[i].tau, current), x[i], h)
+        dt = h / sub_steps
+        for step in range(sub_steps):
+            for i, (k, p) in enumerate(zip(controllers, plants)):
+                moved_on = c[i, 0] / k.R - xi[i]
+                neighbour_xi = [xi[j] + moved_on for j in neighbours[i]]
+                tau = now[i].tau if step == 0 else instant(
+                    k, x[i, :3], x[i, 3:], c[i], neighbour_xi, current, p.phi_u
+                ).tau
+                c[i] = rk4_step(held_controller(k, x[i], neighbour_xi, current, p.phi_u), c[i], dt)
+                x[i] = rk4_step(held_force_plant(p, tau, current), x[i], dt)
 
     def field(name: str) -> np.ndarray:
         return np.array([[getattr(q, name) for q in now] for _, _, now in rows])

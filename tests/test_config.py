@@ -59,7 +59,7 @@ def test_typo_in_a_key_suggests_the_valid_one() -> None:
 
 def test_unknown_key_without_a_close_match_lists_the_valid_ones() -> None:
     text = THREE_VESSELS + "time: {length: 1}\n"
-    assert error_of("x.yaml", text) == "x.yaml: time.length: unknown key (valid keys: step, duration)"
+    assert error_of("x.yaml", text) == "x.yaml: time.length: unknown key (valid keys: step, duration, control_step)"
 
 
 def test_wrong_type() -> None:
@@ -79,7 +79,7 @@ def test_non_finite_numbers_and_non_string_keys() -> None:
         "x.yaml: current.u_c: expected a finite number, got .inf"
     )
     assert error_of("y.yaml", THREE_VESSELS + "time: {1: 2}\n") == (
-        "y.yaml: time.1: unknown key (valid keys: step, duration)"
+        "y.yaml: time.1: unknown key (valid keys: step, duration, control_step)"
     )
 
 

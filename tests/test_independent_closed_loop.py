@@ -70,7 +70,19 @@ def neighbour_lists(scenario) -> list[list[int]]:
 
 def test_cosimulation_equals_the_independent_matrix_form_loop(tmp_path) -> None:
     """FMU plants + agents + log == docs/cpf-law.md in numpy, tick by tick, to rounding."""
-    scenario = load_scenario(PAPER_SCENARIO, ["time.duration=60"])
+    compare_with_the_independent_loop(load_scenario(PAPER_SCENARIO, ["time.duration=60"]), tmp_path)
+
+
+def test_control_sub_steps_equal_the_independent_matrix_form_loop(tmp_path) -> None:
+    """Multirate (docs/cpf-law.md, "Control sub-steps"): five law and plant steps per exchange,
+    neighbours' xi_j held and moved on by the own progress, records at the exchanges, == the
+    same written in numpy, tick by tick, to rounding."""
+    scenario = load_scenario(PAPER_SCENARIO, ["time.duration=20", "time.control_step=0.02"])
+    assert scenario.time.sub_steps == 5
+    compare_with_the_independent_loop(scenario, tmp_path)
+
+
+def compare_with_the_independent_loop(scenario, tmp_path) -> None:
     run_scenario(scenario, run_id="independent", log_path=tmp_path / "run.mcap", figures=False)
     log = load_run(tmp_path / "run.mcap")
     ids = [vessel.id for vessel in scenario.vessels]
@@ -90,6 +102,7 @@ def test_cosimulation_equals_the_independent_matrix_form_loop(tmp_path) -> None:
         c0=np.array([(f["gamma"][0], f["gamma_dot"][0], *f["nu_c_hat"][0], *f["phi_hat"][0]) for f in first]),
         h=h,
         ticks=ticks,
+        sub_steps=scenario.time.sub_steps,
     )
 
     np.testing.assert_allclose(log.t, loop.t, rtol=0, atol=1e-9)

@@ -5,6 +5,14 @@ the paper's figures and the composite Lyapunov function need. The evaluation tru
 given (the plant's true current and damping) serves V3 in the log only; it never enters the law.
 
 Every tick runs in plain floats from the plant's outputs to the record (see `CpfLaw.terms_held`).
+
+Between exchanges (control sub-steps, `time.control_step` < `time.step`) the neighbours' xi_j
+are those of the exchange at t_k, held; the law's coupling compares them with the vessel's own xi
+at that same instant, carried forward by the own xi's progress since (`neighbour_xi_now`). The
+coupling then never sees the fleet's common motion over the interval as disagreement: held as
+received, xi_j lag by up to h, every vessel brakes by e_i / R_i deg_i xi_dot h / 2 on average,
+and the formation falls behind the continuous-time law at a rate first order in h that no
+control step removes (docs/cpf-law.md, "Discretisation").
 """
 
 from __future__ import annotations
@@ -35,6 +43,9 @@ CPF_MESSAGE_SIZE = 1  # xi
 class CpfController:
     record_fields = CPF_RECORD_FIELDS
     message_size = CPF_MESSAGE_SIZE
+    #: Carry the held xi_j forward by the own xi's progress since the exchange (see the module
+    #: docstring). False holds them as received: for comparison only (benchmarks/multirate.py).
+    carry_neighbours_forward = True
 
     def __init__(self, law: CpfLaw, c0: Sequence[float], truth: EvaluationTruth | None) -> None:
         self.law = law
@@ -42,6 +53,7 @@ class CpfController:
         self._truth = truth
         # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
         self._held: tuple[HeldPlant, list[float], list[float]] | None = None
+        self._xi_sent: float | None = None  # own xi of the last message: the exchange's instant
         self._M = tuple(tuple(row) for row in law.model.M.tolist())
         self._Sigma = tuple(law.gains.Sigma.tolist())
         self._Gamma = tuple(law.gains.Gamma.tolist())
@@ -52,7 +64,21 @@ class CpfController:
         return tuple(self._c)
 
     def message(self) -> tuple[float]:
-        return (self._c[0] / self.law.R,)
+        xi = self._c[0] / self.law.R
+        self._xi_sent = xi
+        return (xi,)
+
+    def neighbour_xi_now(self, neighbour_messages: Sequence[Sequence[float]]) -> list[float]:
+        """The neighbours' xi_j of the last exchange, each moved on by as much as the own xi
+        has moved since that exchange's message (nothing at the exchange itself: exactly the
+        values received, so a run without control sub-steps is the single-rate one to the bit)."""
+        received = [m[0] for m in neighbour_messages]
+        if self._xi_sent is None or not self.carry_neighbours_forward:
+            return received
+        progress = self._c[0] / self.law.R - self._xi_sent
+        if progress == 0.0:
+            return received
+        return [xi_j + progress for xi_j in received]
 
     def control(
         self, t: float, outputs: Sequence[float], neighbour_messages: Sequence[Sequence[float]]
@@ -60,7 +86,7 @@ class CpfController:
         law, c = self.law, self._c
         x, y, psi, u, v, r = outputs  # the canonical VESSEL_OUTPUTS: eta then nu_r
         held = law.hold(x, y, psi, u, v, r)
-        neighbour_xi = [m[0] for m in neighbour_messages]
+        neighbour_xi = self.neighbour_xi_now(neighbour_messages)
         q = law.terms_held(held, c, neighbour_xi)
         self._held = (held, neighbour_xi, q.c_dot)
         # In CPF_RECORD_FIELDS order: eta_d, z1, z2, gamma, gamma_dot, xi, zeta, mu, nu_c_hat, phi_hat, V3.

@@ -26,7 +26,9 @@ frozen over a step whose command is saturated and whose error would push it furt
 Like the CPF controller, `advance` integrates the controller states by classical RK4 of the
 system held at what `control` saw: plain floats, deterministic. Holding the position over the
 step leaves the virtual target U h / 2 behind the vessel when the loop is settled (s = 2.5 cm at
-0.5 m/s and h = 0.1 s).
+0.5 m/s and h = 0.1 s). Here h is the control step `advance` is given (a fraction of the
+exchange step with control sub-steps); the surge derivative differences over it too, so nothing
+here depends on the exchange step.
 """
 
 from __future__ import annotations
