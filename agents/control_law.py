@@ -37,6 +37,13 @@ class ControlLaw(Protocol):
         `record_fields` flattened in their order, each vector's components in a row."""
         ...
 
+    def received_ages(self, ages: Sequence[int]) -> None:
+        """Only in runs with link models, before each tick's first `control`: how many ticks
+        old each of the neighbour messages `control` is given is (same order). The messages
+        are then only those of neighbours heard from so far, each the newest delivered. A law
+        without messages may ignore it."""
+        ...
+
     def advance(self, h: float) -> None:
         """Integrate the law's own states over [t, t+h] from what `control` saw at t (h the
         control step, which may be a fraction of the exchange step)."""

@@ -56,10 +56,22 @@ def received_field(source: str) -> str:
     return f"rx.{source}"
 
 
-def record_fields(law_fields: Mapping[str, int], in_neighbours: Sequence[str], message_size: int) -> dict[str, int]:
-    """An agent's full record: plant outputs and inputs, the law's fields, what it received."""
+def age_field(source: str) -> str:
+    """Record field holding the age in ticks of the message from `source` the law used (NaN:
+    nothing from it yet); only in runs with link models."""
+    return f"age.{source}"
+
+
+def record_fields(
+    law_fields: Mapping[str, int], in_neighbours: Sequence[str], message_size: int, *, ages: bool = False
+) -> dict[str, int]:
+    """An agent's full record: plant outputs and inputs, the law's fields, what it received
+    (and, with link models, the age of each neighbour's message)."""
     fields = dict(PLANT_FIELDS) | dict(law_fields)
-    return fields | {received_field(source): message_size for source in in_neighbours}
+    fields |= {received_field(source): message_size for source in in_neighbours}
+    if ages:
+        fields |= {age_field(source): 1 for source in in_neighbours}
+    return fields
 
 
 class VesselAgent:
@@ -74,9 +86,12 @@ class VesselAgent:
         step_size: float,
         final_tick: int,
         control_step: float | None = None,
+        link_ages: bool = False,
     ) -> None:
         """`control_step` (default: `step_size`) must divide `step_size`: `step_size /
-        control_step` is rounded to the number of sub-steps per tick (to 1e-9 relative)."""
+        control_step` is rounded to the number of sub-steps per tick (to 1e-9 relative).
+        `link_ages`: the run has link models; `step` is then given the messages' ages, the
+        record holds them, and the law is told them (`ControlLaw.received_ages`)."""
         self.vessel_id = vessel_id
         self.in_neighbours = tuple(in_neighbours)
         self.out_neighbours = tuple(out_neighbours)
@@ -85,11 +100,13 @@ class VesselAgent:
         self.step_size = step_size
         self.final_tick = final_tick
         self.sub_steps, self.control_step = _sub_steps(vessel_id, step_size, control_step)
-        expected = record_fields(law.record_fields, self.in_neighbours, law.message_size)
+        self.link_ages = link_ages
+        expected = record_fields(law.record_fields, self.in_neighbours, law.message_size, ages=link_ages)
         if layout.fields != expected:
             raise ValueError(f"{vessel_id}: record layout {layout.fields} is not the law's {expected}")
         self.layout = layout
         self._message = struct.Struct(f"<{law.message_size}d")
+        self._message_size = law.message_size
         self._outputs: list[float] = plant.outputs().tolist()
         self._held_inputs: Sequence[float] = (0.0,) * len(VESSEL_INPUTS)
         self._received: list[tuple[float, ...]] = []  # the tick's neighbour messages, held over its sub-steps
@@ -101,22 +118,39 @@ class VesselAgent:
     def message(self, tick: int) -> bytes:
         return self._message.pack(*self.law.message())
 
-    def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
+    def step(self, tick: int, inbox: Mapping[str, bytes], ages: Mapping[str, int] | None = None) -> bytes:
+        """The record of `tick`. Without link models `inbox` holds every in-neighbour's message
+        of the tick. With them (`ages` given) it holds the newest message of each in-neighbour
+        heard from so far, `ages` how many ticks old each is; the law gets only those (a
+        neighbour not heard from yet is left out) and their ages, and the record holds NaN for
+        what was not received."""
+        if ages is None and self.link_ages:
+            raise ValueError(f"{self.vessel_id}: a run with link models steps agents with the messages' ages")
         t = self.time_of(tick)
+        heard = self.in_neighbours if ages is None else [source for source in self.in_neighbours if source in inbox]
         try:
-            received = [self._message.unpack(inbox[source]) for source in self.in_neighbours]
+            received = [self._message.unpack(inbox[source]) for source in heard]
         except struct.error:
-            raise ValueError(self._bad_message(inbox)) from None
+            raise ValueError(self._bad_message(inbox, heard)) from None
+        if ages is not None:
+            self.law.received_ages([ages[source] for source in heard])
         tau, law_record = self.law.control(t, self._outputs, received)
         self._held_inputs = tau
         self._received = received
         flat = [*self._outputs, *tau, *law_record]
-        for message in received:
-            flat += message
+        if ages is None:
+            for message in received:
+                flat += message
+            return self.layout.pack(flat)
+        by_source = dict(zip(heard, received))
+        missing = (math.nan,) * self._message_size
+        for source in self.in_neighbours:
+            flat += by_source.get(source, missing)
+        flat += [float(ages[source]) if source in by_source else math.nan for source in self.in_neighbours]
         return self.layout.pack(flat)
 
-    def _bad_message(self, inbox: Mapping[str, bytes]) -> str:
-        sizes = ", ".join(f"{source}: {len(inbox[source])}" for source in self.in_neighbours)
+    def _bad_message(self, inbox: Mapping[str, bytes], heard: Sequence[str]) -> str:
+        sizes = ", ".join(f"{source}: {len(inbox[source])}" for source in heard)
         return f"{self.vessel_id}: messages must be {self._message.size} bytes, got ({sizes})"
 
     def advance(self, tick: int) -> None:

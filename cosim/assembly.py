@@ -106,6 +106,7 @@ def build_agent(plan: RunPlan, vessel_id: str) -> VesselAgent:
         vessel.id, plant, law,
         in_neighbours=vessel.neighbours, out_neighbours=vessel.neighbours, layout=vessel.layout,
         step_size=plan.step, final_tick=plan.scenario.steps, control_step=plan.control_step,
+        link_ages=plan.links is not None,
     )
 
 

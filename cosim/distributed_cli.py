@@ -84,10 +84,11 @@ def agent_verb(args: argparse.Namespace) -> int:
     )
     if keys is not None:
         check_server_names(keys, settings.connect, "connect")
-    agent = build_agent(make_plan(scenario), args.vessel)
+    plan = make_plan(scenario)
+    agent = build_agent(plan, args.vessel)
     try:
         ticks = run_agent(
-            agent, settings.run_keys(args.run_id), settings,
+            agent, settings.run_keys(args.run_id), settings, links=plan.links,
             start_timeout=scenario.transport.start_timeout,
             tick_timeout=max(30.0, 3 * scenario.transport.deadline),
             ticks=scenario.steps + 1,

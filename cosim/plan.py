@@ -24,6 +24,7 @@ from cosim.controllers.spec import FleetEvaluator
 from cosim.fmu.build import BUILTIN_MODELS, load_spec
 from cosim.fmu.builtin import builtin_fmu
 from cosim.plant.description import describe
+from cosim.transport.links import LinkPlan
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +47,7 @@ class RunPlan:
     edges: tuple[tuple[str, str], ...]  # directed (source, target), both ways of each graph edge
     fleet: FleetEvaluator
     logged_fields: Mapping[str, int]  # a vessel's record less what it received (logged per edge)
+    links: LinkPlan | None = None  # the link models of the scenario's `links:` section, if any
 
     @property
     def ids(self) -> tuple[str, ...]:
@@ -106,6 +108,7 @@ def make_plan(scenario: Scenario) -> RunPlan:
     ids = [v.id for v in scenario.vessels]
     graph = scenario.edge_indices()
     edges = graph if kind.message_size else []  # a law that sends nothing has no edges to use
+    linked = scenario.links is not None
     vessels = []
     settings = []
     for index, vessel in enumerate(scenario.vessels):
@@ -122,14 +125,16 @@ def make_plan(scenario: Scenario) -> RunPlan:
                 path=build_path(vessel.path),
                 neighbours=neighbours,
                 controller=controller,
-                layout=RecordLayout(record_fields(kind.record_fields, neighbours, kind.message_size)),
+                layout=RecordLayout(record_fields(kind.record_fields, neighbours, kind.message_size, ages=linked)),
             )
         )
+    directed = tuple((ids[i], ids[j]) for a, b in edges for i, j in ((a, b), (b, a)))
     return RunPlan(
         scenario=scenario,
         controller=kind,
         vessels=tuple(vessels),
-        edges=tuple((ids[i], ids[j]) for a, b in edges for i, j in ((a, b), (b, a))),
+        edges=directed,
+        links=scenario.links.plan(scenario.seed, directed) if linked else None,
         fleet=kind.fleet(settings, graph),
         logged_fields=record_fields(kind.record_fields, (), kind.message_size),
     )

@@ -77,6 +77,7 @@ def open_log(plan: RunPlan, run_id: str, log_path: Path, sessions: dict[str, str
         edge_payload_length=plan.controller.message_size,
         flush_every=scenario.log.flush_every,
         edge_sources={(a, b): sessions[a] for a, b in plan.edges if a in sessions} if sessions else None,
+        edge_fields=None if plan.links is None or not plan.edges else {"dropped": 1, "age": 1},
     )
 
 
@@ -93,7 +94,7 @@ def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None, *, s
     elif scenario.transport.kind == "inprocess":
         agents = build_agents(plan)
         try:
-            yield InProcessTransport(agents)
+            yield InProcessTransport(agents, plan.links)
         finally:
             close_agents(agents)
     else:

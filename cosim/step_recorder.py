@@ -6,7 +6,7 @@ import operator
 import struct
 from collections.abc import Callable, Mapping
 
-from agents.vessel_agent import received_field
+from agents.vessel_agent import age_field, received_field
 from cosim.log.writer import RunLogWriter
 from cosim.plan import RunPlan
 
@@ -18,6 +18,10 @@ class StepRecorder:
     in-neighbour is split off into the edge traffic of the log. Every tick is on the critical
     path of a co-simulated run, so a tick's records are unpacked once into one flat tuple, and
     the fleet evaluator and the writer take their numbers from it by precomputed positions.
+
+    With link models each edge's message also says whether the link dropped the message sent
+    at the tick (the recorder evaluates the same seeded models the agents do) and the age of the
+    value the receiver used (from the receiver's record).
     """
 
     def __init__(self, plan: RunPlan, writer: RunLogWriter, on_step: Callable[[int], None] | None = None) -> None:
@@ -45,7 +49,11 @@ class StepRecorder:
         for source, target in plan.edges:
             place = where[target][received_field(source)]
             positions += range(place.start, place.stop)
+            if plan.links is not None:
+                positions.append(where[target][age_field(source)].start)
         self._arrange = operator.itemgetter(*positions)
+        self._links = None if plan.links is None else [plan.links.edge(a, b) for a, b in plan.edges]
+        self._payload = plan.controller.message_size
 
     def __call__(self, tick: int, records: Mapping[str, bytes]) -> None:
         blobs = [records[v] for v in self.plan.ids]
@@ -57,9 +65,22 @@ class StepRecorder:
         values = self._unpack(b"".join(blobs))
         arranged = self._arrange(values)
         split = self._vessel_length
+        edges = arranged[split:]
+        if self._links is not None:
+            edges = self._with_drops(tick, edges)
         self.writer.write_packed_step(
-            tick, self.plan.time_of(tick), arranged[:split], self._evaluate_fleet(values), arranged[split:]
+            tick, self.plan.time_of(tick), arranged[:split], self._evaluate_fleet(values), edges
         )
         self.ticks_done = tick + 1
         if self.on_step is not None:
             self.on_step(tick)
+
+    def _with_drops(self, tick: int, edges: tuple[float, ...]) -> list[float]:
+        """Per edge (payload..., age) to (payload..., dropped, age)."""
+        stride = self._payload + 1
+        out: list[float] = []
+        for rank, link in enumerate(self._links or ()):
+            start = rank * stride
+            out += edges[start : start + self._payload]
+            out += (1.0 if link.dropped(tick) else 0.0, edges[start + self._payload])
+        return out

@@ -1,22 +1,28 @@
 """Batches: sweep expansion, the pool and a Dask cluster giving one table, failures recorded,
-resume by content, exact messages for bad batch files, and the shipped batch files."""
+workers running case after case and batch after batch (a binary that will not load, a worker
+that dies), resume by content, exact messages for bad batch files, and the shipped batch files."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import shutil
+import zipfile
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from batch_workers import DIE, run_or_die
 from rich.console import Console
 
 from cosim.batch import cli as batch_cli
+from cosim.batch.executors import WORKER_DIED, WorkerPool
 from cosim.batch.loading import load_batch
 from cosim.batch.results import TIMING_COLUMNS, case_log
 from cosim.batch.runner import run_batch, select_cases
+from cosim.batch.worker import OK, CaseTask
 from cosim.config.loading import load_scenario
 from cosim.errors import ConfigError
 from cosim.fmu.build import ensure_fmu
@@ -113,6 +119,86 @@ sweep:
     assert math.isfinite(table["z1_final_max"][0]) and table[["z1_final_max"]].iloc[1:].isna().all().all()
     assert [None if pd.isna(n) else n for n in table["vessels"]] == [3, 3, None]  # case 2 never loaded
     assert sorted(p.name for p in result.plots) == ["axis-controller.gains.K2.png", "axis-vessels.1.fmu.path.png"]
+
+
+@pytest.fixture(scope="module")
+def one_worker():
+    """One worker process kept for several batches, as a script running batch after batch would."""
+    with WorkerPool(1) as pool:
+        yield pool
+
+
+def garbage_binary_fmu(path: Path) -> Path:
+    """The project's FMI 2 vessel FMU with its description intact and its platform binary junk:
+    it unpacks and reads, and its binary will not load."""
+    with zipfile.ZipFile(ensure_fmu("vessel3dof", 2)) as good, zipfile.ZipFile(path, "w") as bad:
+        for name in good.namelist():
+            bad.writestr(name, b"\x7fELF garbage" if name.endswith(".so") else good.read(name))
+    return path
+
+
+def workers_of(output: Path, case_ids) -> list[str]:
+    """The process each case ran in, from its record."""
+    return [json.loads((output / "cases" / f"{case_id}.json").read_text())["worker"] for case_id in case_ids]
+
+
+def test_a_binary_that_will_not_load_leaves_its_worker_running_the_next_cases(tmp_path: Path, one_worker) -> None:
+    bad = garbage_binary_fmu(tmp_path / "garbage.fmu")
+    batch = load_batch(write_batch(tmp_path, f"""
+name: isolation
+base: PAPER
+set: {{time.duration: 2.0}}
+sweep:
+  zip:
+    vessels.1.fmu.path: ["builtin:vessel3dof", "{bad}", "builtin:vessel3dof", "builtin:vessel3dof"]
+    seed: [1, 2, 3, 4]
+"""))
+    result = run_batch(batch, output=tmp_path / "out", pool=one_worker, plots=False, console=QUIET)
+    table = result.table
+    assert list(table["status"]) == ["ok", "failed", "ok", "ok"]
+    assert table["error"][1].startswith(f"{bad}: cannot load its binary: "), table["error"][1]
+    assert len(set(workers_of(tmp_path / "out", table["case_id"]))) == 1  # all four, one after another
+
+    # the cases after the failure are what they are on a worker of their own
+    alone = run_batch(batch, output=tmp_path / "alone", cases=[2, 3], workers=1, plots=False, console=QUIET)
+    assert set(workers_of(tmp_path / "alone", alone.table["case_id"])).isdisjoint(workers_of(tmp_path / "out", table["case_id"]))
+    pd.testing.assert_frame_equal(comparable(alone.table), comparable(table.iloc[2:].reset_index(drop=True)))
+
+
+def test_a_pool_serves_batch_after_batch_each_where_it_was_started(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, one_worker
+) -> None:
+    """A relative plant path given with --set names a file of the working directory the batch
+    was started in, not the one the pool's workers were started in."""
+    for folder, plant in (("good", ensure_fmu("vessel3dof", 2).read_bytes()), ("junk", b"not an FMU")):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "plant.fmu").write_bytes(plant)
+    batch_file = write_batch(tmp_path, "name: where\nbase: PAPER\nset: {time.duration: 1.0}\nsweep: {grid: {seed: [1, 2]}}\n")
+    tables = []
+    for folder in ("good", "junk", "good"):
+        monkeypatch.chdir(tmp_path / folder)
+        batch = load_batch(batch_file, ["vessels.2.fmu.path=plant.fmu"])
+        output = tmp_path / f"out-{len(tables)}"
+        tables.append(run_batch(batch, output=output, pool=one_worker, plots=False, console=QUIET).table)
+    assert [list(table["status"]) for table in tables] == [["ok", "ok"], ["failed", "failed"], ["ok", "ok"]]
+    assert tables[1]["error"][0] == f"{tmp_path / 'junk' / 'plant.fmu'}: not an FMU (not a zip archive)"
+    pd.testing.assert_frame_equal(comparable(tables[0]), comparable(tables[2]))
+    workers = {worker for index, table in enumerate(tables) for worker in workers_of(tmp_path / f"out-{index}", table["case_id"])}
+    assert len(workers) == 1
+
+
+def test_a_worker_that_dies_is_named_and_replaced(tmp_path: Path) -> None:
+    tasks = [
+        CaseTask(case_id, str(PAPER), ("time.duration=1.0", f"seed={seed}"), str(tmp_path / f"{case_id}.mcap"))
+        for seed, case_id in enumerate(["first", DIE, "after"])
+    ]
+    with WorkerPool(1) as pool:
+        outcomes = {outcome.case_id: outcome for outcome in pool.run(tasks, run_or_die)}
+        again = list(pool.run(tasks[2:], run_or_die))  # the pool goes on serving
+    assert {case_id: outcome.status for case_id, outcome in outcomes.items()} == {"first": OK, DIE: "failed", "after": OK}
+    assert outcomes[DIE].error == WORKER_DIED
+    assert outcomes["first"].worker != outcomes["after"].worker == again[0].worker
+    assert json.dumps(again[0].metrics) == json.dumps(outcomes["after"].metrics)  # nan as nan
 
 
 def _batch_parser() -> argparse.ArgumentParser:

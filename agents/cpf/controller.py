@@ -13,11 +13,17 @@ coupling then never sees the fleet's common motion over the interval as disagree
 received, xi_j lag by up to h, every vessel brakes by e_i / R_i deg_i xi_dot h / 2 on average,
 and the formation falls behind the continuous-time law at a rate first order in h that no
 control step removes (docs/cpf-law.md, "Discretisation").
+
+Over lossy, delayed or slow links (the framework's link models) the law holds each neighbour's
+last received xi_j with its age a ticks (`received_ages`) and carries it the same way from the
+instant it was sent: by the own xi's progress since the own message of a ticks ago. A neighbour
+not heard from yet is left out of the coupling sum (docs/cpf-law.md, "Links").
 """
 
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
 
 from agents.cpf.law import CpfGains, CpfLaw, HeldPlant, lyapunov_V3
@@ -54,6 +60,8 @@ class CpfController:
         # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
         self._held: tuple[HeldPlant, list[float], list[float]] | None = None
         self._xi_sent: float | None = None  # own xi of the last message: the exchange's instant
+        self._xi_history = array("d")  # own xi of every message, one per tick (for aged xi_j)
+        self._ages: list[int] | None = None  # ages of the neighbour messages, in runs with links
         self._M = tuple(tuple(row) for row in law.model.M.tolist())
         self._Sigma = tuple(law.gains.Sigma.tolist())
         self._Gamma = tuple(law.gains.Gamma.tolist())
@@ -66,7 +74,12 @@ class CpfController:
     def message(self) -> tuple[float]:
         xi = self._c[0] / self.law.R
         self._xi_sent = xi
+        self._xi_history.append(xi)
         return (xi,)
+
+    def received_ages(self, ages: Sequence[int]) -> None:
+        """The age in ticks of each neighbour message `control` gets this tick (links)."""
+        self._ages = list(ages)
 
     def neighbour_xi_now(self, neighbour_messages: Sequence[Sequence[float]]) -> list[float]:
         """The neighbours' xi_j of the last exchange, each moved on by as much as the own xi
@@ -75,10 +88,22 @@ class CpfController:
         received = [m[0] for m in neighbour_messages]
         if self._xi_sent is None or not self.carry_neighbours_forward:
             return received
+        if self._ages is not None:
+            return self._aged_xi_now(received, self._ages)
         progress = self._c[0] / self.law.R - self._xi_sent
         if progress == 0.0:
             return received
         return [xi_j + progress for xi_j in received]
+
+    def _aged_xi_now(self, received: list[float], ages: Sequence[int]) -> list[float]:
+        """xi_j sent a ticks ago, moved on by the own xi's progress since the own message of
+        that tick: xi_j + (xi_i(now) - xi_i(t_k - a h)); exactly xi_j at the exchange when a = 0."""
+        if len(ages) != len(received):
+            raise ValueError(f"{len(received)} neighbour messages but {len(ages)} ages")
+        xi_now = self._c[0] / self.law.R
+        history = self._xi_history
+        last = len(history) - 1
+        return [xi_j + (xi_now - history[max(0, last - age)]) for xi_j, age in zip(received, ages)]
 
     def control(
         self, t: float, outputs: Sequence[float], neighbour_messages: Sequence[Sequence[float]]

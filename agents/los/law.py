@@ -181,6 +181,9 @@ class LosController:
         ]
         return (tau_u, 0.0, tau_r), record
 
+    def received_ages(self, ages: Sequence[int]) -> None:
+        """No messages, nothing to age."""
+
     def advance(self, h: float) -> None:
         """(gamma, y_int, q_psi) by RK4 of the held system; q_u exactly (its rate is held)."""
         if self._held is None:

@@ -2,8 +2,8 @@
 
 The record (``cases/<case_id>.json``, beside the case's MCAP log) is written the moment a
 case finishes, so a batch killed halfway resumes from everything it finished. The table is
-a view of the records of the batch's cases, rewritten as cases finish: one row per case in
-case order, whatever order the cases finished in.
+a view of the records of the batch's cases, rewritten as cases finish (at most once a second,
+and when the batch ends): one row per case in case order, whatever order the cases finished in.
 """
 
 from __future__ import annotations
@@ -54,7 +54,8 @@ def read_record(output: Path, case_id: str) -> CaseOutcome | None:
     """The recorded outcome of a case, or None if it never finished (or its record is unreadable)."""
     try:
         record = json.loads(_record_file(output, case_id).read_text())
-        return CaseOutcome(**{name: record[name] for name in CaseOutcome.__dataclass_fields__})
+        # a field added since the record was written takes its default
+        return CaseOutcome(**{name: record[name] for name in CaseOutcome.__dataclass_fields__ if name in record})
     except (OSError, ValueError, KeyError, TypeError):
         return None
 

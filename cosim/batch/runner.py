@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import os
+import time
 from collections.abc import Sequence
 from contextlib import closing
 from dataclasses import dataclass, field
@@ -20,7 +22,7 @@ from rich.progress import (
 )
 
 from cosim.batch.cases import Case
-from cosim.batch.executors import run_on_dask, run_on_pool
+from cosim.batch.executors import WorkerPool, run_on_dask, run_on_pool
 from cosim.batch.loading import Batch
 from cosim.batch.results import (
     case_log,
@@ -31,6 +33,10 @@ from cosim.batch.results import (
 )
 from cosim.batch.worker import OK, CaseOutcome, CaseTask
 from cosim.errors import ConfigError
+
+#: s: while cases run, the results table is rewritten at most this often (and once at the end);
+#: each case's record is written the moment it finishes.
+TABLE_INTERVAL = 1.0
 
 
 @dataclass
@@ -77,13 +83,18 @@ def run_batch(
     cases: Sequence[int] | None = None,
     plots: bool = True,
     console: Console | None = None,
+    pool: WorkerPool | None = None,
 ) -> BatchResult:
     """Run the cases of `batch` (all, or the indices `cases`) that have no successful record
     yet: on a spawned process pool of `workers` processes (default: the batch's `workers`,
-    else every core), or on the Dask cluster whose scheduler is at `scheduler`.
+    else every core) started for this batch, on `pool` (a `WorkerPool` kept for one batch
+    after another, whose workers have started already), or on the Dask cluster whose scheduler
+    is at `scheduler`.
 
     Worker processes are spawned, so a script calling this needs the usual
     ``if __name__ == "__main__":`` guard (each worker imports the script's module)."""
+    if sum(option is not None for option in (workers, scheduler, pool)) > 1:
+        raise ValueError("give at most one of workers, scheduler and pool")
     console = console or Console(stderr=True)
     output = Path(output) if output is not None else batch.default_output()
     chosen = list(batch.cases) if cases is None else [batch.cases[i] for i in cases]
@@ -99,8 +110,8 @@ def run_batch(
     todo = [case for case in chosen if case.case_id not in done_ids]
     ran: list[str] = []
     if todo:
-        runs = min(workers or default_workers(batch), len(todo))
-        ran = _run_cases(batch, todo, output, outcomes, console, scheduler=scheduler, workers=runs)
+        runs = pool.workers if pool is not None else min(workers or default_workers(batch), len(todo))
+        ran = _run_cases(batch, todo, output, outcomes, console, scheduler=scheduler, workers=runs, pool=pool)
     table = results_table(batch.cases, batch.axes, outcomes)
     result = BatchResult(
         output, table, write_table(table, output), ran=ran,
@@ -116,18 +127,26 @@ def run_batch(
 
 def _run_cases(
     batch: Batch, todo: list[Case], output: Path, outcomes: dict[str, CaseOutcome],
-    console: Console, *, scheduler: str | None, workers: int,
+    console: Console, *, scheduler: str | None, workers: int, pool: WorkerPool | None,
 ) -> list[str]:
     """Run `todo`, recording each outcome (in `outcomes` and on disk) as it arrives; the ids
     of the cases run, in the order they finished."""
     by_id = {case.case_id: case for case in todo}
+    # On this machine a case runs where `cosim run` would, here; a cluster's workers stay where they are.
+    workdir = None if scheduler else os.getcwd()
     tasks = [
-        CaseTask(case.case_id, str(case.scenario_file), case.overrides, str(case_log(output, case.case_id).absolute()))
+        CaseTask(
+            case.case_id, str(case.scenario_file), case.overrides, str(case_log(output, case.case_id).absolute()),
+            workdir,
+        )
         for case in todo
     ]
     where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker process{'es' * (workers > 1)}"
     console.print(f"batch {batch.name}: {len(todo)} case{'s' * (len(todo) > 1)} to run on {where}")
-    stream = run_on_dask(tasks, scheduler) if scheduler else run_on_pool(tasks, workers)
+    if scheduler:
+        stream = run_on_dask(tasks, scheduler)
+    else:
+        stream = pool.run(tasks) if pool is not None else run_on_pool(tasks, workers)
     progress = Progress(
         TextColumn(f"[bold]{batch.name}[/]"), BarColumn(), MofNCompleteColumn(), TextColumn("cases"),
         TextColumn("{task.fields[failures]} failed"), TimeElapsedColumn(), TimeRemainingColumn(),
@@ -135,6 +154,7 @@ def _run_cases(
     )
     ran: list[str] = []
     failures = 0
+    table_written = -math.inf
     with progress, closing(stream):
         bar = progress.add_task("cases", total=len(todo), failures=0)
         for outcome in stream:
@@ -145,6 +165,8 @@ def _run_cases(
             if outcome.status != OK:
                 failures += 1
                 progress.console.print(f"[red]case {case.index} ({case.case_id}) failed:[/] {outcome.error}")
-            write_table(results_table(batch.cases, batch.axes, outcomes), output)
+            if time.monotonic() - table_written >= TABLE_INTERVAL:  # run_batch writes the last one
+                write_table(results_table(batch.cases, batch.axes, outcomes), output)
+                table_written = time.monotonic()
             progress.update(bar, advance=1, failures=failures)
     return ran

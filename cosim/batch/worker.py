@@ -2,15 +2,19 @@
 
 A task names the scenario by file and overrides, so nothing unpicklable (FMU handles,
 sessions, validated models) crosses a process or machine boundary, and every worker
-builds the scenario exactly as `cosim run FILE --set ...` would.
+builds the scenario exactly as `cosim run FILE --set ...` would, in the working directory
+the task names (a pool's worker serves many cases, perhaps of batches started from
+different directories).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import socket
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from cosim.config.loading import load_scenario
@@ -27,6 +31,7 @@ class CaseTask:
     scenario_file: str  # absolute
     overrides: tuple[str, ...]
     log_path: str  # absolute; the case's MCAP log
+    workdir: str | None = None  # absolute; where the case runs (None: wherever the worker is)
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,16 @@ class CaseOutcome:
     wall_time: float  # s, loading and running the case
     metrics: dict[str, float] = field(default_factory=dict)
     traceback: str = ""  # for an unexpected exception (a bug, not a user error)
+    worker: str = ""  # "host:pid" of the process that ran the case
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def prepare_worker() -> None:
+    """What a pool worker does once, as it starts, before its first case: the imports every
+    case needs are this module's own, so they are made by then, once per process."""
 
 
 def failed(case_id: str, error: str, wall_time: float = math.nan) -> CaseOutcome:
@@ -46,9 +61,18 @@ def failed(case_id: str, error: str, wall_time: float = math.nan) -> CaseOutcome
 
 def run_case(task: CaseTask) -> CaseOutcome:
     """Load and run one case; any exception becomes a failed outcome, never a raise."""
+    return replace(_run_case(task), worker=worker_name())
+
+
+def _run_case(task: CaseTask) -> CaseOutcome:
     started = time.perf_counter()
     vessels = None
     try:
+        if task.workdir is not None:
+            try:
+                os.chdir(task.workdir)
+            except OSError as error:
+                return failed(task.case_id, f"cannot run in {task.workdir}: {error.strerror}", time.perf_counter() - started)
         scenario = load_scenario(task.scenario_file, task.overrides)
         vessels = len(scenario.vessels)
         log_path = Path(task.log_path)

@@ -35,7 +35,9 @@ from cosim.config.fields import (
     located,
     pattern_text,
 )
+from cosim.config.fleet import expand_fleet
 from cosim.config.fmu import FmuSpec
+from cosim.config.links import LinksField
 from cosim.config.merge import deep_merge
 from cosim.config.paths import PathSpec, build_path
 from cosim.config.yaml_io import dump_yaml
@@ -313,10 +315,14 @@ class Scenario(StrictModel):
     controller: ControllerField = Field(default_factory=default_controller)
     transport: TransportSpec = Field(default_factory=TransportSpec)
     log: LogSpec = Field(default_factory=LogSpec)
+    links: LinksField = Field(default=None, exclude_if=lambda v: v is None)  # cosim.config.links
 
     @classmethod
     def _normalise_input(cls, data: Any) -> Any:
-        """Lay fleet_defaults under every vessel entry (deep merge; the vessel's keys win)."""
+        """Expand a `fleet` section into the vessel entries it generates (`cosim.config.fleet`),
+        then lay fleet_defaults under every vessel entry (deep merge; the vessel's keys win)."""
+        if isinstance(data, Mapping):
+            data = expand_fleet(data, cls.model_fields)
         if not isinstance(data, Mapping) or not isinstance(data.get("vessels"), (list, tuple)):
             return data
         defaults = data.get("fleet_defaults", {})

@@ -34,7 +34,7 @@ from cosim.config.fields import (
     located,
 )
 from cosim.config.messages import show
-from cosim.controllers.measures import effort, run_extent, time_to_converge
+from cosim.controllers.measures import effort, link_measures, link_notes, run_extent, time_to_converge
 from cosim.controllers.spec import ControllerSpec, SummaryTable
 from cosim.errors import ConfigError
 
@@ -249,6 +249,7 @@ def metrics(log: RunLog, settings: Sequence[CpfVesselSettings] | None) -> dict[s
         if all(f"{v}.{name}" in result for v in ids):
             result[f"{name}_max"] = max(result[f"{v}.{name}"] for v in ids)
     result["time_to_converge"] = time_to_converge(t, within)
+    result |= link_measures(log)
     return result
 
 
@@ -277,7 +278,10 @@ def summary(log: RunLog, values: Mapping[str, float]) -> SummaryTable:
     return SummaryTable(
         columns=("vessel", "|z1| final (m)", "|z1| peak (m)", "zeta final (m/s)", "u_c hat", "v_c hat"),
         rows=rows,
-        notes=(f"|theta| final {values['theta_final']:.4f} (peak {values['theta_peak']:.2f});  {converged}",),
+        notes=(
+            f"|theta| final {values['theta_final']:.4f} (peak {values['theta_peak']:.2f});  {converged}",
+            *link_notes(values),
+        ),
     )
 
 

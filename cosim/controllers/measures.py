@@ -31,3 +31,35 @@ def time_to_converge(t: np.ndarray, within: np.ndarray) -> float:
         return math.nan
     outside = np.flatnonzero(~within)
     return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
+
+
+def link_measures(log: RunLog) -> dict[str, float]:
+    """Per directed edge of a run with link models: messages sent (one per tick), delivered
+    (not dropped by the link; a delayed one may still be in flight at the end), and the mean
+    age in ticks of the value its receiver used (over the ticks it had one). Empty without."""
+    result: dict[str, float] = {}
+    for (source, target), edge in log.edges.items():
+        if "dropped" not in edge:
+            continue
+        dropped, age = edge["dropped"], edge["age"]
+        held = age[~np.isnan(age)]
+        key = f"link.{source}->{target}"
+        result[f"{key}.sent"] = float(dropped.size)
+        result[f"{key}.delivered"] = float(np.count_nonzero(dropped == 0.0))
+        result[f"{key}.mean_age"] = float(held.mean()) if held.size else math.nan
+    return result
+
+
+def link_notes(values: dict[str, float]) -> tuple[str, ...]:
+    """One summary line per edge from `link_measures`' values (none without link models)."""
+    notes = []
+    for key in values:
+        if key.startswith("link.") and key.endswith(".sent"):
+            edge = key[len("link.") : -len(".sent")]
+            sent, delivered = values[key], values[f"link.{edge}.delivered"]
+            share = delivered / sent if sent else math.nan
+            notes.append(
+                f"link {edge}: sent {sent:.0f}, delivered {delivered:.0f} ({share:.1%}), "
+                f"mean age {values[f'link.{edge}.mean_age']:.2f} ticks"
+            )
+    return tuple(notes)

@@ -61,6 +61,7 @@ class _Layout:
     vessel_fields: dict[str, int]
     fleet_fields: dict[str, int]
     edge_payload_length: int
+    edge_fields: dict[str, int]
 
 
 class _Collector:
@@ -153,6 +154,7 @@ def _layout(collector: _Collector) -> _Layout:
             vessel_fields=dict(json.loads(raw["vessel_fields"])),
             fleet_fields=dict(json.loads(raw["fleet_fields"])),
             edge_payload_length=int(raw["edge_payload_length"]),
+            edge_fields=dict(json.loads(raw.get("edge_fields", "{}"))),
         )
     except (KeyError, ValueError, TypeError) as error:
         raise CosimError(f"{collector.path}: malformed 'layout' metadata ({error})") from error
@@ -197,7 +199,7 @@ def _assemble(collector: _Collector, complete: bool) -> RunLog:
             "t": _column(delivered, "t", 1),
             "tick_sent": np.array([m["tick_sent"] for m in delivered], dtype=np.int64),
             "value": _column(delivered, "value", layout.edge_payload_length),
-        }
+        } | {name: _column(delivered, name, length) for name, length in layout.edge_fields.items()}
 
     paths = {}
     for update in collector.by_topic.get(topics.SCENE_PATHS_TOPIC, []):

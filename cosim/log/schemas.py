@@ -236,12 +236,25 @@ def fleet_record(fields: Mapping[str, int]) -> Schema:
     )
 
 
-def edge_message(payload_length: int) -> Schema:
+#: What the extra edge fields of a run with link models say.
+EDGE_FIELD_DESCRIPTIONS = {
+    "dropped": "1 if the link model dropped the message sent at this tick, else 0",
+    "age": "Age in ticks of the value the receiver used (sent at tick - age); null: nothing received yet",
+}
+
+
+def edge_message(payload_length: int, extra: Mapping[str, int] | None = None) -> Schema:
+    """Without link models: the message sent and delivered at this tick. With them (`extra`
+    fields, `dropped` and `age`): `value` is what the receiver used at this tick (null: nothing
+    received yet), sent at tick - age."""
+    fields: dict[str, Schema] = {
+        "tick_sent": {"type": "integer", "minimum": 0, "description": "Tick at which the sender published it"},
+        "value": _value(payload_length, "Payload"),
+    }
+    for name, length in (extra or {}).items():
+        fields[name] = _value(length, EDGE_FIELD_DESCRIPTIONS.get(name, name))
     return _step_record(
         EDGE_MESSAGE_NAME,
         "A message delivered over one directed edge of the communication graph at this step",
-        {
-            "tick_sent": {"type": "integer", "minimum": 0, "description": "Tick at which the sender published it"},
-            "value": _value(payload_length, "Payload"),
-        },
+        fields,
     )

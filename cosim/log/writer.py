@@ -113,7 +113,10 @@ class RunLogWriter:
         edge_payload_length: int = 1,
         flush_every: int = 1,
         edge_sources: Mapping[tuple[str, str], str] | None = None,
+        edge_fields: Mapping[str, int] | None = None,
     ) -> None:
+        """`edge_fields`: scalar fields every edge message has after its `value` (a run with
+        link models: `dropped` and `age`), given per edge after its payload in a packed step."""
         self.path = Path(path)
         self._vessel_ids = self._check_vessel_ids(vessel_ids)
         self._vessel_fields = _check_fields("vessel_fields", vessel_fields)
@@ -131,12 +134,16 @@ class RunLogWriter:
         if flush_every < 1:
             raise ValueError(f"flush_every is {flush_every}, expected >= 1")
         self._payload_length = edge_payload_length
-        self._payload_places = _places({"value": edge_payload_length})
+        self._edge_fields = _check_fields("edge_fields", edge_fields or {})
+        if "value" in self._edge_fields or "tick_sent" in self._edge_fields:
+            raise ValueError("edge_fields: 'value' and 'tick_sent' are every edge message's own")
+        self._payload_places = _places({"value": edge_payload_length} | self._edge_fields)
+        self._edge_stride = edge_payload_length + sum(self._edge_fields.values())
         # Lengths of a packed step's vessel, fleet and edge values.
         self._packed_lengths = (
             len(self._vessel_ids) * self._record_length,
             sum(self._fleet_fields.values()),
-            len(self._edge_list) * edge_payload_length,
+            len(self._edge_list) * self._edge_stride,
         )
         self._flush_every = flush_every
         # Which session each edge's messages came from (run metadata `edge_sources`, JSON
@@ -261,7 +268,8 @@ class RunLogWriter:
                 "vessel_fields": json.dumps(self._vessel_fields),
                 "fleet_fields": json.dumps(self._fleet_fields),
                 "edge_payload_length": str(self._payload_length),
-            },
+            }
+            | ({"edge_fields": json.dumps(self._edge_fields)} if self._edge_fields else {}),
         )
 
         register = self._mcap.register_channel
@@ -281,7 +289,7 @@ class RunLogWriter:
         paths_channel = register(topics.SCENE_PATHS_TOPIC, JSON, scene_schema)
         self._fleet_channel = register(topics.FLEET_TOPIC, JSON, self._schema(schemas.fleet_record(self._fleet_fields)))
         self._events_channel = register(topics.EVENTS_TOPIC, JSON, self._schema(schemas.LOG))
-        edge_schema = self._schema(schemas.edge_message(self._payload_length))
+        edge_schema = self._schema(schemas.edge_message(self._payload_length, self._edge_fields))
         self._edge_channels = [register(topics.edge_topic(*edge), JSON, edge_schema) for edge in self._edge_list]
 
         start = foxglove.stamp(0)
@@ -331,7 +339,7 @@ class RunLogWriter:
         ]
         edge_head = {"tick": tick, "t": t, "tick_sent": tick_sent}
         edge_messages = [
-            (channel, _message(edge_head, self._payload_places, edges, rank * self._payload_length))
+            (channel, _message(edge_head, self._payload_places, edges, rank * self._edge_stride))
             for rank, channel in enumerate(self._edge_channels)
         ]
         log_time = round(t * 1e9)

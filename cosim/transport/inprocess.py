@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from cosim.transport.links import LinkPlan
 from cosim.transport.lockstep import AgentCycle
 from cosim.transport.protocol import StepAgent
 
@@ -15,8 +16,8 @@ from cosim.transport.protocol import StepAgent
 class InProcessTransport:
     """Agents hosted here, stepped in vessel order."""
 
-    def __init__(self, agents: Sequence[StepAgent]) -> None:
-        self.cycles = {agent.vessel_id: AgentCycle(agent) for agent in agents}
+    def __init__(self, agents: Sequence[StepAgent], links: LinkPlan | None = None) -> None:
+        self.cycles = {agent.vessel_id: AgentCycle(agent, links) for agent in agents}
 
     def start(self) -> None:
         """Nothing to wait for: the agents' plants were loaded when they were built."""
@@ -24,7 +25,7 @@ class InProcessTransport:
     def release(self, tick: int) -> None:
         for vessel_id, cycle in self.cycles.items():
             frame = cycle.first_message() if tick == 0 else cycle.finish(tick - 1)
-            for target in cycle.agent.out_neighbours:
+            for target in cycle.targets(tick):
                 self.cycles[target].offer(vessel_id, frame)
 
     def collect(self, tick: int) -> dict[str, bytes]:

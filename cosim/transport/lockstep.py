@@ -5,6 +5,12 @@ Per tick k each agent's calls come in one order, whatever carries the messages: 
 orchestrator's side is `drive`: release tick k, collect every record of k, release k + 1 before
 handing k's records to the log, so the agents step their plants while the log is written.
 Nothing depends on timing, so every transport gives the same bytes.
+
+With link models (`links`, the scenario's `links:` section) the cycle applies them on both ends:
+a sender sends each tick's message only to the out-neighbours whose link delivers it
+(`targets`), and a receiver's step waits only for the messages due at its tick and hands the
+agent each in-neighbour's newest delivered message with its age (`cosim.transport.links`). The
+model is a function of (seed, edge, tick) alone, so a real network only changes the timing.
 """
 
 from __future__ import annotations
@@ -13,19 +19,35 @@ from collections.abc import Callable
 from typing import Protocol
 
 from cosim.transport import frames
+from cosim.transport.links import LinkedInbox, LinkPlan
 from cosim.transport.protocol import Offer, StepAgent, TickInbox
 
 
 class AgentCycle:
     """One agent's side of the protocol: frames from in-neighbours filed by tick, calls in order."""
 
-    def __init__(self, agent: StepAgent) -> None:
+    def __init__(self, agent: StepAgent, links: LinkPlan | None = None) -> None:
         self.agent = agent
-        self.inbox = TickInbox(agent.in_neighbours)
+        self.links = links
+        me = agent.vessel_id
+        self.inbox: TickInbox | LinkedInbox
+        if links is None:
+            self.inbox = TickInbox(agent.in_neighbours)
+            self._out = None
+        else:
+            self.inbox = LinkedInbox({source: links.edge(source, me) for source in agent.in_neighbours})
+            self._out = {target: links.edge(me, target) for target in agent.out_neighbours}
 
     def first_message(self) -> bytes:
-        """The framed message of tick 0, for every out-neighbour."""
+        """The framed message of tick 0, for every out-neighbour `targets(0)` names."""
         return frames.pack(0, self.agent.message(0))
+
+    def targets(self, tick: int) -> tuple[str, ...]:
+        """The out-neighbours the message of `tick` goes to: all of them, or with link models
+        those whose link does not drop it."""
+        if self._out is None:
+            return self.agent.out_neighbours
+        return tuple(target for target, link in self._out.items() if not link.dropped(tick))
 
     def offer(self, source: str, frame: bytes) -> Offer:
         tick, payload = frames.unpack(frame)
@@ -35,12 +57,17 @@ class AgentCycle:
         return self.inbox.missing(tick)
 
     def step(self, tick: int) -> bytes:
-        """The record of `tick`, from every in-neighbour's message of that tick."""
-        return self.agent.step(tick, self.inbox.take(tick))
+        """The record of `tick`, from every in-neighbour's message of that tick (with link
+        models: the newest each has delivered by then, and its age)."""
+        if isinstance(self.inbox, TickInbox):
+            return self.agent.step(tick, self.inbox.take(tick))
+        held = self.inbox.take(tick)
+        inbox = {source: h.payload for source, h in held.items()}
+        return self.agent.step(tick, inbox, {source: h.age for source, h in held.items()})
 
     def finish(self, tick: int) -> bytes:
         """After tick `tick`'s record is out: advance over the tick, then the framed message of
-        tick + 1."""
+        tick + 1 (for `targets(tick + 1)`)."""
         self.agent.advance(tick)
         return frames.pack(tick + 1, self.agent.message(tick + 1))
 

@@ -41,8 +41,12 @@ class StepAgent(Protocol):
         """What it sends on each out-edge at this tick."""
         ...
 
-    def step(self, tick: int, inbox: Mapping[str, bytes]) -> bytes:
-        """Given every in-neighbour's message of this tick: compute, return the record."""
+    def step(self, tick: int, inbox: Mapping[str, bytes], ages: Mapping[str, int] | None = None) -> bytes:
+        """Given every in-neighbour's message of this tick: compute, return the record.
+
+        With link models (`ages` given) `inbox` holds only the in-neighbours that have delivered
+        anything yet, each's newest message, and `ages` how many ticks ago each was sent. An
+        agent of a run without link models is always called without `ages`."""
         ...
 
     def advance(self, tick: int) -> None:
@@ -58,6 +62,7 @@ class Offer(enum.Enum):
     DUPLICATE = "duplicate"  # this sender already has a frame for that tick: the first one stands
     UNKNOWN_SENDER = "unknown sender"
     TOO_EARLY = "too early"  # further ahead than lockstep allows: a sender out of step
+    DROPPED = "dropped"  # the link model drops this message: its sender must not send it
 
 
 class TickInbox:

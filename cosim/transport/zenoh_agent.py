@@ -22,6 +22,7 @@ import zenoh
 from cosim.errors import RunFault
 from cosim.transport import frames
 from cosim.transport.keys import RunKeys
+from cosim.transport.links import LinkPlan
 from cosim.transport.lockstep import AgentCycle
 from cosim.transport.protocol import (
     COMPLETED,
@@ -71,8 +72,10 @@ def run_agent(
     start_timeout: float = 30.0,
     tick_timeout: float = 30.0,
     ticks: int | None = None,
+    links: LinkPlan | None = None,
 ) -> int:
     """Step `agent` on the orchestrator's clock until stop; return the number of ticks stepped.
+    `links`: the run's link models, applied by the agent's `AgentCycle`.
 
     With `ticks` (the run's length) the agent's calls are exactly the in-process ones: after the
     last tick's record it only waits for stop. Without, it computes each next tick ahead of its
@@ -98,7 +101,7 @@ def run_agent(
         declared.enter_context(subscribe_liveliness(session, keys.orchestrator_alive_any, mailbox))
         edges = {target: declare_lockstep_publisher(session, keys.edge(me, target)) for target in agent.out_neighbours}
         record = declare_lockstep_publisher(session, keys.record(me))
-        loop = _AgentLoop(agent, keys, mailbox, edges, record)
+        loop = _AgentLoop(agent, keys, mailbox, edges, record, links)
         if settings.mode == "client":
             loop.unreachable = lambda: _unreachable(session, settings)
         declared.enter_context(session.declare_queryable(keys.status(me), loop.answer_status))
@@ -122,15 +125,15 @@ class _AgentLoop:
         mailbox: Mailbox,
         edges: dict[str, LockstepPublisher],
         record: LockstepPublisher,
+        links: LinkPlan | None = None,
     ) -> None:
         self.agent = agent
         self.me = agent.vessel_id
         self.keys = keys
         self.mailbox = mailbox
         self.edges = edges
-        self.publishers = tuple(edges.values())
         self.record = record
-        self.cycle = AgentCycle(agent)
+        self.cycle = AgentCycle(agent, links)
         self.sessions = Sessions()
         self.in_keys = {source: keys.edge(source, self.me) for source in agent.in_neighbours}
         self.latest_clock = -1
@@ -161,7 +164,7 @@ class _AgentLoop:
             self._await_start(start_timeout)
             self.record.put(frames.pack(READY_TICK))
             self._await_clock(0, start_timeout)
-            self._send(self.cycle.first_message())
+            self._send(0, self.cycle.first_message())
             while ticks is None or self.tick < ticks:
                 record = self._compute(self.tick, tick_timeout)
                 # Lockstep: a tick's record leaves only on that tick's clock. Computing it first
@@ -170,7 +173,7 @@ class _AgentLoop:
                 self._await_clock(self.tick, tick_timeout)
                 self.record.put(frames.pack(self.tick, record))
                 if ticks is None or self.tick + 1 < ticks:
-                    self._send(self.cycle.finish(self.tick))
+                    self._send(self.tick + 1, self.cycle.finish(self.tick))
                 self.tick += 1
             self._await_stop(tick_timeout)
         except _Stopped as stop:
@@ -211,9 +214,9 @@ class _AgentLoop:
         if self.latest_clock > tick:
             raise RunFault(f"agent {self.me}: clock jumped to tick {self.latest_clock} while at tick {tick}")
 
-    def _send(self, frame: bytes) -> None:
-        for publisher in self.publishers:
-            publisher.put(frame)
+    def _send(self, tick: int, frame: bytes) -> None:
+        for target in self.cycle.targets(tick):
+            self.edges[target].put(frame)
 
     def _compute(self, tick: int, timeout: float) -> bytes:
         """The record of tick `tick`, from every in-neighbour's message of that tick."""
