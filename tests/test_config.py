@@ -16,38 +16,7 @@ from cosim.errors import ConfigError
 from cosim.locations import CONFIGS
 from cosim.plan import make_plan
 
-THREE_VESSELS = """\
-name: t
-vessels:
-  - {id: v1, path: {type: circle, radius: 30.0}}
-  - {id: v2, path: {type: circle, radius: 40.0}}
-  - {id: v3, path: {type: circle, radius: 50.0}}
-"""
-
-
-@pytest.fixture(autouse=True)
-def in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """Run every test in its own directory, so file names in messages are short and exact."""
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
-
-
-def write(name: str, text: str) -> str:
-    path = Path(name)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(textwrap.dedent(text))
-    return name
-
-
-def error_of(name: str, text: str | None = None, overrides: tuple[str, ...] = ()) -> str:
-    if text is not None:
-        write(name, text)
-    with pytest.raises(ConfigError) as caught:
-        load_scenario(name, overrides)
-    message = str(caught.value)
-    assert "\n" not in message and "pydantic" not in message
-    return message
-
+from scenario_files import THREE_VESSELS, error_of, in_tmp, write  # noqa: F401 - in_tmp is an autouse fixture
 
 # ---- bad input: one exact line each ---------------------------------------------------------
 

@@ -13,9 +13,10 @@ from rich.console import Console
 from cosim.batch.loading import load_batch
 from cosim.batch.runner import run_batch
 from cosim.config.loading import load_scenario
-from cosim.errors import ConfigError
 from cosim.locations import CONFIGS
 from cosim.run import run_scenario
+
+from scenario_files import error_of, in_tmp, write  # noqa: F401 - in_tmp is an autouse fixture
 
 PI_2 = 1.5707963267948966
 
@@ -38,25 +39,8 @@ graph: {topology: ring}
 """
 
 
-@pytest.fixture(autouse=True)
-def in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
-def write(name: str, text: str) -> str:
-    Path(name).write_text(textwrap.dedent(text))
-    return name
-
-
-def error_of(name: str, text: str | None = None, overrides: tuple[str, ...] = ()) -> str:
-    if text is not None:
-        write(name, text)
-    with pytest.raises(ConfigError) as caught:
-        load_scenario(name, overrides)
-    message = str(caught.value)
-    assert "\n" not in message and "pydantic" not in message
-    return message
 
 
 # ---- a generated fleet is the explicit one ------------------------------------------------------

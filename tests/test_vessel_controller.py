@@ -3,29 +3,19 @@ the scenario's controller section, validated by the same type, errors located at
 
 from __future__ import annotations
 
-import textwrap
 from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 
 from agents.cpf.model import NominalModel
 from cosim.config.loading import load_scenario
-from cosim.errors import ConfigError
 from cosim.log.reader import load_run
 from cosim.plan import make_plan
 from cosim.run import run_scenario
 
 from conftest import PAPER_SCENARIO
-
-THREE_VESSELS = """\
-name: t
-vessels:
-  - {id: v1, path: {type: circle, radius: 30.0}}
-  - {id: v2, path: {type: circle, radius: 40.0}}
-  - {id: v3, path: {type: circle, radius: 50.0}}
-"""
+from scenario_files import THREE_VESSELS, error_of, in_tmp, write  # noqa: F401 - in_tmp is an autouse fixture
 
 MIXED_FLEET = """\
 name: mixed
@@ -46,24 +36,8 @@ controller:
 """
 
 
-@pytest.fixture(autouse=True)
-def in_tmp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    monkeypatch.chdir(tmp_path)
-    return tmp_path
 
 
-def write(name: str, text: str) -> str:
-    Path(name).write_text(textwrap.dedent(text))
-    return name
-
-
-def error_of(name: str, text: str, overrides: tuple[str, ...] = ()) -> str:
-    write(name, text)
-    with pytest.raises(ConfigError) as caught:
-        load_scenario(name, overrides)
-    message = str(caught.value)
-    assert "\n" not in message and "pydantic" not in message
-    return message
 
 
 def test_vessel_model_and_gains_reach_its_plan_and_only_its() -> None:
