@@ -48,6 +48,7 @@ class RunPlan:
     fleet: FleetEvaluator
     logged_fields: Mapping[str, int]  # a vessel's record less what it received (logged per edge)
     links: LinkPlan | None = None  # the link models of the scenario's `links:` section, if any
+    message_size: int = 1  # floats per message, every vessel's (the controller's for its settings)
 
     @property
     def ids(self) -> tuple[str, ...]:
@@ -107,15 +108,21 @@ def make_plan(scenario: Scenario) -> RunPlan:
     kind = controller_type(scenario.controller.type)
     ids = [v.id for v in scenario.vessels]
     graph = scenario.edge_indices()
-    edges = graph if kind.message_size else []  # a law that sends nothing has no edges to use
     linked = scenario.links is not None
+    fmus = [resolve_fmu(vessel.fmu, scenario.current.u_c, scenario.current.v_c) for vessel in scenario.vessels]
+    settings = [
+        scenario.controller_of(index).vessel_settings(scenario, index, plant_parameters(fmu))
+        for index, fmu in enumerate(fmus)
+    ]
+    sizes = {kind.message_size(controller) for controller in settings}
+    if len(sizes) > 1:
+        raise ValueError(f"the vessels' messages differ in size ({sorted(sizes)}): every vessel must send the same")
+    message_size = sizes.pop() if sizes else 0
+    edges = graph if message_size else []  # a law that sends nothing has no edges to use
     vessels = []
-    settings = []
     for index, vessel in enumerate(scenario.vessels):
-        fmu = resolve_fmu(vessel.fmu, scenario.current.u_c, scenario.current.v_c)
-        controller = scenario.controller_of(index).vessel_settings(scenario, index, plant_parameters(fmu))
+        fmu, controller = fmus[index], settings[index]
         neighbours = tuple(ids[j] for j in sorted({j for a, b in edges for j in (a, b) if index in (a, b) and j != index}))
-        settings.append(controller)
         vessels.append(
             VesselPlan(
                 index=index,
@@ -125,7 +132,7 @@ def make_plan(scenario: Scenario) -> RunPlan:
                 path=build_path(vessel.path),
                 neighbours=neighbours,
                 controller=controller,
-                layout=RecordLayout(record_fields(kind.record_fields, neighbours, kind.message_size, ages=linked)),
+                layout=RecordLayout(record_fields(kind.record_fields, neighbours, message_size, ages=linked)),
             )
         )
     directed = tuple((ids[i], ids[j]) for a, b in edges for i, j in ((a, b), (b, a)))
@@ -136,5 +143,6 @@ def make_plan(scenario: Scenario) -> RunPlan:
         edges=directed,
         links=scenario.links.plan(scenario.seed, directed) if linked else None,
         fleet=kind.fleet(settings, graph),
-        logged_fields=record_fields(kind.record_fields, (), kind.message_size),
+        logged_fields=record_fields(kind.record_fields, (), message_size),
+        message_size=message_size,
     )

@@ -74,7 +74,7 @@ def open_log(plan: RunPlan, run_id: str, log_path: Path, sessions: dict[str, str
         vessel_fields=plan.logged_fields,
         fleet_fields=plan.fleet.fields,
         paths=path_drawings(plan),
-        edge_payload_length=plan.controller.message_size,
+        edge_payload_length=plan.message_size,
         flush_every=scenario.log.flush_every,
         edge_sources={(a, b): sessions[a] for a, b in plan.edges if a in sessions} if sessions else None,
         edge_fields=None if plan.links is None or not plan.edges else {"dropped": 1, "age": 1},

@@ -53,7 +53,7 @@ class StepRecorder:
                 positions.append(where[target][age_field(source)].start)
         self._arrange = operator.itemgetter(*positions)
         self._links = None if plan.links is None else [plan.links.edge(a, b) for a, b in plan.edges]
-        self._payload = plan.controller.message_size
+        self._payload = plan.message_size
 
     def __call__(self, tick: int, records: Mapping[str, bytes]) -> None:
         blobs = [records[v] for v in self.plan.ids]

@@ -709,9 +709,9 @@ def test_the_plan_gives_every_vessel_the_record_the_recorder_reads(tmp_path):
     with writer:
         assert writer.vessel_fields == dict(plan.logged_fields)
         assert sorted(writer.edges) == sorted(plan.edges)
-        assert writer.edge_payload_length == plan.controller.message_size
+        assert writer.edge_payload_length == plan.message_size
     for vessel in plan.vessels:
-        expected = dict(plan.logged_fields) | {received_field(source): plan.controller.message_size for source in vessel.neighbours}
+        expected = dict(plan.logged_fields) | {received_field(source): plan.message_size for source in vessel.neighbours}
         assert vessel.layout.fields == expected, vessel.id
     assert {target: sorted(source for source, t in plan.edges if t == target) for target in plan.ids} == {
         vessel.id: sorted(vessel.neighbours) for vessel in plan.vessels

@@ -18,6 +18,10 @@ Over lossy, delayed or slow links (the framework's link models) the law holds ea
 last received xi_j with its age a ticks (`received_ages`) and carries it the same way from the
 instant it was sent: by the own xi's progress since the own message of a ticks ago. A neighbour
 not heard from yet is left out of the coupling sum (docs/cpf-law.md, "Links").
+
+With `neighbour_data: predict` each message is (xi, xi_dot = gamma_dot / R), and the law uses
+each neighbour's xi_j extrapolated by its own rate from the instant it was sent instead:
+xi_j + xi_dot_j (t - s), s = t_k - a h the sending tick's time (`_predicted_xi`).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from array import array
 from collections.abc import Sequence
 
 from agents.cpf.law import CpfGains, CpfLaw, HeldPlant, lyapunov_V3
-from agents.cpf.settings import CpfVesselSettings, EvaluationTruth
+from agents.cpf.settings import CpfVesselSettings, EvaluationTruth, NeighbourData
 from agents.paths import DesiredPath
 
 CPF_RECORD_FIELDS = {
@@ -43,7 +47,13 @@ CPF_RECORD_FIELDS = {
     "phi_hat": 4,
     "V3": 1,
 }
-CPF_MESSAGE_SIZE = 1  # xi
+CPF_MESSAGE_SIZE = 1  # xi (neighbour_data: hold)
+CPF_PREDICT_MESSAGE_SIZE = 2  # xi, xi_dot (neighbour_data: predict)
+
+
+def cpf_message_size(settings: CpfVesselSettings) -> int:
+    """Floats per message of a vessel with these settings."""
+    return settings.message_size
 
 
 class CpfController:
@@ -53,8 +63,17 @@ class CpfController:
     #: docstring). False holds them as received: for comparison only (benchmarks/multirate.py).
     carry_neighbours_forward = True
 
-    def __init__(self, law: CpfLaw, c0: Sequence[float], truth: EvaluationTruth | None) -> None:
+    def __init__(
+        self, law: CpfLaw, c0: Sequence[float], truth: EvaluationTruth | None, neighbour_data: NeighbourData = "hold"
+    ) -> None:
+        if neighbour_data not in ("hold", "predict"):
+            raise ValueError(f"neighbour_data must be 'hold' or 'predict', got {neighbour_data!r}")
         self.law = law
+        self._predict = neighbour_data == "predict"
+        if self._predict:
+            self.message_size = CPF_PREDICT_MESSAGE_SIZE
+        self._exchange_times = array("d")  # predict: t of each tick's exchange (first control after a message)
+        self._new_exchange = False
         self._c = [float(value) for value in c0]
         self._truth = truth
         # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
@@ -75,6 +94,9 @@ class CpfController:
         xi = self._c[0] / self.law.R
         self._xi_sent = xi
         self._xi_history.append(xi)
+        if self._predict:
+            self._new_exchange = True
+            return (xi, self._c[1] / self.law.R)
         return (xi,)
 
     def received_ages(self, ages: Sequence[int]) -> None:
@@ -105,13 +127,32 @@ class CpfController:
         last = len(history) - 1
         return [xi_j + (xi_now - history[max(0, last - age)]) for xi_j, age in zip(received, ages)]
 
+    def _predicted_xi(self, neighbour_messages: Sequence[Sequence[float]], t: float) -> list[float]:
+        """Each neighbour's (xi_j, xi_dot_j) of the tick it was sent, a ticks ago (0 without
+        links), extrapolated to t: xi_j + xi_dot_j (t - t_{k-a}), t_{k-a} the own exchange time
+        of that tick; exactly xi_j at the exchange when a = 0."""
+        times = self._exchange_times
+        if not times:
+            return [m[0] for m in neighbour_messages]
+        ages = self._ages if self._ages is not None else [0] * len(neighbour_messages)
+        if len(ages) != len(neighbour_messages):
+            raise ValueError(f"{len(neighbour_messages)} neighbour messages but {len(ages)} ages")
+        last = len(times) - 1
+        return [m[0] + m[1] * (t - times[max(0, last - age)]) for m, age in zip(neighbour_messages, ages)]
+
     def control(
         self, t: float, outputs: Sequence[float], neighbour_messages: Sequence[Sequence[float]]
     ) -> tuple[tuple[float, float, float], list[float]]:
         law, c = self.law, self._c
         x, y, psi, u, v, r = outputs  # the canonical VESSEL_OUTPUTS: eta then nu_r
         held = law.hold(x, y, psi, u, v, r)
-        neighbour_xi = self.neighbour_xi_now(neighbour_messages)
+        if self._predict:
+            if self._new_exchange:  # the tick's first control: its time is the exchange's
+                self._exchange_times.append(t)
+                self._new_exchange = False
+            neighbour_xi = self._predicted_xi(neighbour_messages, t)
+        else:
+            neighbour_xi = self.neighbour_xi_now(neighbour_messages)
         q = law.terms_held(held, c, neighbour_xi)
         self._held = (held, neighbour_xi, q.c_dot)
         # In CPF_RECORD_FIELDS order: eta_d, z1, z2, gamma, gamma_dot, xi, zeta, mu, nu_c_hat, phi_hat, V3.
@@ -143,4 +184,4 @@ def build_cpf_controller(settings: CpfVesselSettings, path: DesiredPath) -> CpfC
     gains = CpfGains(K1=s.K1, K2=s.K2, Sigma=s.Sigma, Gamma=s.Gamma, e=s.e, b=s.b, d=s.d, v_L=s.v_L)
     law = CpfLaw(path, s.R, gains, s.model)
     c0 = (s.gamma0, s.gamma_dot0, *s.nu_c_hat0, *s.phi_hat0)
-    return CpfController(law, c0, s.truth)
+    return CpfController(law, c0, s.truth, s.neighbour_data)

@@ -4,8 +4,14 @@ to, and all the controller library needs to build the vessel's law."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from agents.cpf.model import NominalModel
+
+#: What the law uses for a neighbour's xi_j between fresh messages (docs/cpf-law.md, "Links"):
+#: "hold" the last received value, carried by the own progress since it was sent; "predict" it
+#: extrapolated by the neighbour's own rate xi_dot_j, sent along with it.
+NeighbourData = Literal["hold", "predict"]
 
 Triple = tuple[float, float, float]
 Quadruple = tuple[float, float, float, float]
@@ -40,8 +46,14 @@ class CpfVesselSettings:
     nu_c_hat0: tuple[float, float]
     phi_hat0: Quadruple
     truth: EvaluationTruth | None  # None when the plant's parameters are unknown here
+    neighbour_data: NeighbourData = "hold"
 
     @property
     def v_d(self) -> float:
         """Desired path speed R_i v_L."""
         return self.R * self.v_L
+
+    @property
+    def message_size(self) -> int:
+        """Floats per message: xi, and with "predict" its rate xi_dot = gamma_dot / R."""
+        return 2 if self.neighbour_data == "predict" else 1

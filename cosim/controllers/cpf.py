@@ -18,7 +18,7 @@ from pydantic import BeforeValidator, Field
 from agents.cpf.fleet import CpfFleet
 from agents.cpf.law import estimate_signs, initial_estimates
 from agents.cpf.model import PAPER_VESSEL, NominalModel
-from agents.cpf.settings import CpfVesselSettings, EvaluationTruth
+from agents.cpf.settings import CpfVesselSettings, EvaluationTruth, NeighbourData
 from agents.errors import ControllerSettingsError
 from agents.graph import Edge, require_connected
 from cosim.config.fields import (
@@ -127,9 +127,15 @@ class CpfSpec(ControllerSpec):
     gains: CpfGainsSpec = Field(default_factory=CpfGainsSpec)
     model: NominalModelSpec = Field(default_factory=NominalModelSpec)
     initial_estimates: EstimateDraw = Field(default_factory=EstimateDraw)
+    #: What the law uses for a neighbour's xi_j without a fresh message (docs/cpf-law.md,
+    #: "Links"): hold the last one (carried by the own progress), or predict it from the
+    #: neighbour's xi_dot, sent along (2 floats a message). Left out of the resolved scenario
+    #: at its default, so that the scenarios (and case ids) from before the key stay as they were.
+    neighbour_data: NeighbourData = Field(default="hold", exclude_if=lambda v: v == "hold")
 
     FLEET_WIDE: ClassVar[Mapping[str, str]] = {
         "v_L": "the leader's reference speed, the same for every vessel (their xi all follow it)",
+        "neighbour_data": "what the fleet's messages carry, the same for every vessel",
     }
 
     def check_vessel_override(self, override: Mapping[str, Any]) -> None:
@@ -203,6 +209,7 @@ class CpfSpec(ControllerSpec):
             nu_c_hat0=nu_c_hat0,
             phi_hat0=phi_hat0,
             truth=truth,
+            neighbour_data=self.neighbour_data,
         )
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from agents.graph import Edge
 from agents.los.fleet import LosFleet
-from agents.los.law import LosSettings
+from agents.los.law import LosController, LosSettings
 from cosim.config.fields import NonNegativeNumber, PositiveNumber
 from cosim.controllers.measures import effort, run_extent, time_to_converge
 from cosim.controllers.spec import ControllerSpec, SummaryTable
@@ -57,6 +57,10 @@ class LosSpec(ControllerSpec):
 
 def fleet(settings: Sequence[LosSettings], edges: Sequence[Edge]) -> LosFleet:
     return LosFleet()
+
+
+def message_size(settings: LosSettings) -> int:
+    return LosController.message_size
 
 
 def path_speed(settings: LosSettings) -> float:

@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING, Annotated, Any
 from pydantic import SerializeAsAny, WrapValidator
 
 from agents.control_law import ControlLaw
-from agents.cpf.controller import CPF_MESSAGE_SIZE, CPF_RECORD_FIELDS, build_cpf_controller
+from agents.cpf.controller import CPF_RECORD_FIELDS, build_cpf_controller, cpf_message_size
 from agents.graph import Edge
-from agents.los.law import LOS_RECORD_FIELDS, LosController, build_los
+from agents.los.law import LOS_RECORD_FIELDS, build_los
 from agents.paths import DesiredPath
 from cosim.config.fields import expected, located, suggestion
 from cosim.controllers import cpf, los
@@ -34,7 +34,8 @@ class ControllerType:
     #: vessel settings (what `spec.vessel_settings` gave) and path -> that vessel's law
     build: Callable[[Any, DesiredPath], ControlLaw]
     record_fields: Mapping[str, int]
-    message_size: int
+    #: vessel settings -> floats per message (the same for every vessel of a run: `RunPlan.message_size`)
+    message_size: Callable[[Any], int]
     #: every vessel's settings and the graph's edges (vessel indices) -> the fleet evaluator
     fleet: Callable[[Sequence[Any], Sequence[Edge]], FleetEvaluator]
     #: a run's log and its vessels' settings (None when read back from a log alone) -> metrics
@@ -54,12 +55,12 @@ class ControllerType:
 
 CPF = ControllerType(
     spec=cpf.CpfSpec, build=build_cpf_controller, record_fields=CPF_RECORD_FIELDS,
-    message_size=CPF_MESSAGE_SIZE, fleet=cpf.fleet, metrics=cpf.metrics, batch_metrics=cpf.BATCH_METRICS,
+    message_size=cpf_message_size, fleet=cpf.fleet, metrics=cpf.metrics, batch_metrics=cpf.BATCH_METRICS,
     summary=cpf.summary, figures=cpf.figures, path_speed=cpf.path_speed,
 )
 LOS = ControllerType(
     spec=los.LosSpec, build=build_los, record_fields=LOS_RECORD_FIELDS,
-    message_size=LosController.message_size, fleet=los.fleet, metrics=los.metrics, batch_metrics=los.BATCH_METRICS,
+    message_size=los.message_size, fleet=los.fleet, metrics=los.metrics, batch_metrics=los.BATCH_METRICS,
     summary=los.summary, figures=los.figures, path_speed=los.path_speed,
 )
 CONTROLLER_TYPES: dict[str, ControllerType] = {entry.name: entry for entry in (CPF, LOS)}
