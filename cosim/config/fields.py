@@ -47,6 +47,23 @@ def unknown_key(key: object, valid: Iterable[str]) -> PydanticCustomError:
     )
 
 
+def model_for_type(value: Any, types: Mapping[str, Any], what: str, default: str | None = None) -> Any:
+    """The model (or entry) of `types` that a typed section's `type` key names: the one chooser
+    of every section that is a union of models (paths, controllers, estimators), so each gets
+    the same one-line errors. `default` is the type of a section that leaves `type` out."""
+    if not isinstance(value, Mapping):
+        raise expected(what)
+    choices = ", ".join(repr(name) for name in types)
+    if "type" not in value and default is None:
+        raise located(f"required key is missing: one of {choices}", ("type",))
+    kind = value.get("type", default)
+    chosen = types.get(kind) if isinstance(kind, str) else None
+    if chosen is None:
+        hint = suggestion(kind, types) if isinstance(kind, str) else ""
+        raise located(f"expected one of {choices}, got {kind!r}{hint}", ("type",))
+    return chosen
+
+
 class StrictModel(BaseModel):
     """Immutable, no extra keys; an unknown key is reported with the closest valid name."""
 

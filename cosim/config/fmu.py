@@ -28,6 +28,7 @@ from cosim.config.fields import (
     expected,
     is_number,
     located,
+    model_for_type,
     suggestion,
     unknown_key,
 )
@@ -208,17 +209,8 @@ ESTIMATOR_TYPES: dict[str, type[StrictModel]] = {"kalman": KalmanEstimatorSpec, 
 def _choose_estimator(value: Any, handler: Any) -> Any:
     if isinstance(value, (KalmanEstimatorSpec, DifferenceEstimatorSpec)):
         return value
-    if not isinstance(value, Mapping):
-        raise expected("a velocity estimator: a mapping with a 'type' key")
-    choices = ", ".join(repr(name) for name in ESTIMATOR_TYPES)
-    if "type" not in value:
-        raise located(f"required key is missing: one of {choices}", ("type",))
-    kind = value["type"]
-    model = ESTIMATOR_TYPES.get(kind) if isinstance(kind, str) else None
-    if model is None:
-        hint = suggestion(kind, ESTIMATOR_TYPES) if isinstance(kind, str) else ""
-        raise located(f"expected one of {choices}, got {show(kind)}{hint}", ("type",))
-    return model.model_validate(value)
+    what = "a velocity estimator: a mapping with a 'type' key"
+    return model_for_type(value, ESTIMATOR_TYPES, what).model_validate(value)
 
 
 EstimatorSpec = Annotated[

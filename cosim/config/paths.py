@@ -21,8 +21,7 @@ from cosim.config.fields import (
     PositiveNumber,
     StrictModel,
     expected,
-    located,
-    suggestion,
+    model_for_type,
 )
 
 
@@ -124,17 +123,7 @@ def _choose_path_model(value: Any, handler: Any) -> PathSpecBase:
     """Validate a path by the model its `type` names (a discriminated union with our messages)."""
     if isinstance(value, PathSpecBase):
         return value
-    if not isinstance(value, dict):
-        raise expected("a path: a mapping with a 'type' key")
-    choices = ", ".join(repr(name) for name in PATH_TYPES)
-    if "type" not in value:
-        raise located(f"required key is missing: one of {choices}", ("type",))
-    kind = value["type"]
-    model = PATH_TYPES.get(kind) if isinstance(kind, str) else None
-    if model is None:
-        hint = suggestion(kind, PATH_TYPES) if isinstance(kind, str) else ""
-        raise located(f"expected one of {choices}, got {kind!r}{hint}", ("type",))
-    return model.model_validate(value)
+    return model_for_type(value, PATH_TYPES, "a path: a mapping with a 'type' key").model_validate(value)
 
 
 PathSpec = Annotated[SerializeAsAny[PathSpecBase], WrapValidator(_choose_path_model)]

@@ -20,7 +20,7 @@ from agents.cpf.controller import CPF_RECORD_FIELDS, build_cpf_controller, cpf_m
 from agents.graph import Edge
 from agents.los.law import LOS_RECORD_FIELDS, build_los
 from agents.paths import DesiredPath
-from cosim.config.fields import expected, located, suggestion
+from cosim.config.fields import model_for_type
 from cosim.controllers import cpf, los
 from cosim.controllers.spec import ControllerSpec, FleetEvaluator, SummaryTable
 
@@ -77,14 +77,7 @@ def controller_type(name: str) -> ControllerType:
 def _choose_controller_model(value: Any, handler: Any) -> ControllerSpec:
     if isinstance(value, ControllerSpec):
         return value
-    if not isinstance(value, dict):
-        raise expected("a mapping of controller settings")
-    kind = value.get("type", DEFAULT_CONTROLLER)
-    entry = CONTROLLER_TYPES.get(kind) if isinstance(kind, str) else None
-    if entry is None:
-        choices = ", ".join(repr(name) for name in CONTROLLER_TYPES)
-        hint = suggestion(kind, CONTROLLER_TYPES) if isinstance(kind, str) else ""
-        raise located(f"expected one of {choices}, got {kind!r}{hint}", ("type",))
+    entry = model_for_type(value, CONTROLLER_TYPES, "a mapping of controller settings", default=DEFAULT_CONTROLLER)
     return entry.spec.model_validate(value)
 
 
