@@ -59,6 +59,9 @@ def test_out_of_range() -> None:
     assert error_of("y.yaml", THREE_VESSELS + "seed: -1\n") == (
         "y.yaml: seed: expected a number >= 0, got -1"
     )
+    assert error_of("z.yaml", THREE_VESSELS + "fleet_defaults: {fmu: {solver: {atol: 0}}}\n") == (
+        "z.yaml: fleet_defaults.fmu.solver.atol: expected a number > 0, got 0"
+    )
 
 
 def test_choice_out_of_a_fixed_set() -> None:

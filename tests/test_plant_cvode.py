@@ -4,7 +4,8 @@ The Van der Pol FMU (fmus/van_der_pol, mu = 1, x(0) = (2, 0)) stepped through th
 compared at every macro step with scipy's DOP853 at rtol = atol = 1e-12 over 10 s: one and a
 half periods, the fast phases included. Restarting CVode on every macro step (order 1 and a
 tiny first step each time) put it 1.1e-4 off at h = 0.01 and 1.9e-5 at h = 0.1; fmpy's own
-CVode run (simulate_fmu, which never restarts) is 2.6e-6 / 3.2e-6 off at rtol 1e-8.
+CVode run (simulate_fmu, which never restarts, atol = rtol) is 2.6e-6 / 3.2e-6 off at rtol 1e-8;
+ours, with atol = rtol / 100, is within 1e-6 at both macro steps.
 """
 
 from __future__ import annotations
@@ -28,9 +29,12 @@ def van_der_pol(t: float, y: np.ndarray, mu: float = 1.0) -> list[float]:
     return [y[1], mu * (1.0 - y[0] ** 2) * y[1] - y[0]]
 
 
-def run_van_der_pol(fmi_version: int, h: float, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+def run_van_der_pol(
+    fmi_version: int, h: float, rtol: float, atol: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     fmu = ensure_fmu("van_der_pol", fmi_version)
-    with open_plant(fmu, inputs=(), outputs=("x0", "x1"), solver=SolverSettings(method="cvode", rtol=rtol)) as plant:
+    solver = SolverSettings(method="cvode", rtol=rtol, atol=atol)
+    with open_plant(fmu, inputs=(), outputs=("x0", "x1"), solver=solver) as plant:
         times, rows = [], []
         for _ in range(round(HORIZON / h)):
             rows.append(plant.step(plant.time, h, ()).copy())
@@ -44,17 +48,19 @@ def error_of(times: np.ndarray, rows: np.ndarray) -> float:
     return float(np.max(np.abs(rows - reference.y.T)))
 
 
-# measured: 1.1e-7 (h 0.01) and 3.3e-6 (h 0.1) at rtol 1e-8; 1.0e-7 and 2.7e-7 at rtol 1e-9
-@pytest.mark.parametrize(("h", "rtol", "bound"), [
-    (0.01, 1e-8, 1e-6),
-    (0.1, 1e-8, 5e-6),  # CVode's own global error at this tolerance, as in fmpy's run
-    (0.01, 1e-9, 1e-6),
-    (0.1, 1e-9, 1e-6),
-])
-def test_van_der_pol_is_accurate_at_small_and_large_macro_steps(fmi_version, h, rtol, bound):
-    times, rows = run_van_der_pol(fmi_version, h, rtol)
+# measured (FMI 2): 1.3e-7 (h 0.01) and 5.3e-7 (h 0.1) at rtol 1e-8
+@pytest.mark.parametrize("h", [0.01, 0.1])
+def test_van_der_pol_is_within_1e_6_at_small_and_large_macro_steps(fmi_version, h):
+    times, rows = run_van_der_pol(fmi_version, h, 1e-8)
     assert times[-1] == pytest.approx(HORIZON, abs=1e-9)
-    assert error_of(times, rows) < bound
+    assert error_of(times, rows) < 1e-6
+
+
+def test_atol_equal_to_rtol_is_looser_where_states_cross_zero():
+    """fmpy's own choice, atol = rtol, is what the default rtol / 100 improves on at h = 0.1."""
+    loose_times, loose_rows = run_van_der_pol(2, 0.1, 1e-8, atol=1e-8)
+    default_times, default_rows = run_van_der_pol(2, 0.1, 1e-8)
+    assert error_of(loose_times, loose_rows) > 2.0 * error_of(default_times, default_rows)
 
 
 def test_shrinking_the_macro_step_does_not_cost_accuracy():

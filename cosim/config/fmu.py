@@ -294,6 +294,7 @@ class SolverSpec(StrictModel):
     method: Literal["rk4", "cvode"] = "rk4"
     substeps: PositiveInt = 1
     rtol: PositiveNumber = 1.0e-8
+    atol: PositiveNumber | None = None  # per unit of a state's nominal; default rtol / 100
 
 
 class CurrentParameters(StrictModel):

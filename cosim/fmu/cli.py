@@ -136,7 +136,8 @@ def _register_simulate(verbs: argparse._SubParsersAction) -> None:
                           help="rk4 or cvode: model exchange integrated here; cs: co-simulation doStep "
                           "(default: rk4 if the FMU has model exchange, else cs)")
     simulate.add_argument("--rtol", type=float, metavar="TOL",
-                          help="CVode's relative tolerance (default: the DefaultExperiment tolerance, else 1e-8)")
+                          help="CVode's relative tolerance (default: the DefaultExperiment tolerance, else 1e-8); "
+                          "its absolute tolerance is 1/100 of it per unit of a state's nominal")
     simulate.add_argument("--set", dest="settings", action="append", default=[], metavar="NAME=VALUE",
                           help="a parameter, input or start value by the FMU's variable name (repeatable)")
     simulate.add_argument("--out", type=Path, metavar="FILE.csv",

@@ -52,7 +52,8 @@ class _HeldInputs:
 
 
 class CvodeStepper:
-    """Integrates the FMU with CVode to relative tolerance ``spec.rtol``.
+    """Integrates the FMU with CVode to relative tolerance ``spec.rtol`` and absolute tolerance
+    ``spec.absolute_tolerance`` times each state's nominal value.
 
     ``inputs`` is the block the plant writes the FMU's inputs from before each macro step: a
     change of its values restarts the solver there.
@@ -67,6 +68,8 @@ class CvodeStepper:
         self._failure: FmuError | None = None
         self._c = access.c
         self._raw = access.raw
+        # fmpy's solver makes its absolute tolerances as rtol times what get_nominals returns
+        self._nominal_scale = spec.absolute_tolerance / spec.rtol
         self._inputs = inputs.values if inputs is not None and len(inputs.values) else None
         self._held: list[float] | None = None  # the inputs the solver's history was made with
         self._restart = False  # the solver must be re-initialised from the FMU before it goes on
@@ -97,6 +100,8 @@ class CvodeStepper:
 
     def _get_nominals(self, nominals, n: int) -> None:  # called from Python (init, reset): may raise
         self.access.nominals(nominals, n)
+        for i in range(n):
+            nominals[i] *= self._nominal_scale
 
     def _set_time(self, t: float) -> None:
         self.access.time.value = t
