@@ -3,7 +3,8 @@
 Each host namespace gets a veth link to a bridge that lives in a hub namespace of its own, and
 an address in TEST_SUBNET. Nothing is added to the machine's own namespace: the subnet exists
 only between the namespaces a lab creates, so traffic to it never leaves them. Names carry the
-pid and a sequence number, so labs of concurrent test processes never collide.
+pid and a sequence number, so labs of concurrent test processes never collide. A lab's links
+can be rate-limited with `tc` (a tbf qdisc on each end), which goes with the namespaces.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import itertools
+import json
 import os
 import shutil
 import subprocess
@@ -28,6 +30,13 @@ def _ip(*args: str) -> None:
     result = subprocess.run(["ip", *args], check=False, capture_output=True, text=True, timeout=10)
     if result.returncode != 0:
         raise RuntimeError(f"`ip {' '.join(args)}` failed: {result.stderr.strip()}")
+
+
+def _tc(namespace: str, *args: str) -> str:
+    result = subprocess.run(["tc", "-n", namespace, *args], check=False, capture_output=True, text=True, timeout=10)
+    if result.returncode != 0:
+        raise RuntimeError(f"`tc -n {namespace} {' '.join(args)}` failed: {result.stderr.strip()}")
+    return result.stdout
 
 
 def _delete_namespace(name: str) -> None:
@@ -60,14 +69,46 @@ def netns_probe() -> str | None:
     return None
 
 
-def require_netns() -> None:
-    """Skip, saying why, where namespaces cannot be made; but fail in CI, which runs as root."""
-    reason = netns_probe()
+def _tbf(rate: str, burst: str, latency: str) -> list[str]:
+    return ["tbf", "rate", rate, "burst", burst, "latency", latency]
+
+
+@functools.cache
+def tc_probe() -> str | None:
+    """Why a lab's links cannot be rate-limited here, or None when they can (tried for real, once)."""
+    if (reason := netns_probe()) is not None:
+        return reason
+    if shutil.which("tc") is None:
+        return "the `tc` command (iproute2) is not installed"
+    probe = f"cosim-probe-{os.getpid()}-tc"
+    try:
+        _ip("netns", "add", probe)
+        _ip("-n", probe, "link", "add", "name", "va", "type", "veth", "peer", "name", "vb")
+        _tc(probe, "qdisc", "add", "dev", "va", "root", *_tbf("1mbit", "4kb", "50ms"))
+    except (RuntimeError, OSError, subprocess.TimeoutExpired) as error:
+        return f"cannot put a tbf qdisc on a veth link here: {error}"
+    finally:
+        _delete_namespace(probe)
+    return None
+
+
+def _require(reason: str | None) -> None:
+    """Skip, saying why, where the lab cannot be built; but fail in CI, which runs as root."""
     if reason is None:
         return
     if os.environ.get("CI") and os.geteuid() == 0:
         pytest.fail(f"CI runs as root, so the namespace tests must run: {reason}")
     pytest.skip(reason)
+
+
+def require_netns() -> None:
+    """Skip where namespaces cannot be made, saying why (fail in CI as root)."""
+    _require(netns_probe())
+
+
+def require_tc() -> None:
+    """As require_netns, and the links can be rate-limited."""
+    _require(tc_probe())
 
 
 def run_in_netns(ns: str, argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:
@@ -79,6 +120,7 @@ def run_in_netns(ns: str, argv: Sequence[str], **popen_kwargs) -> subprocess.Pop
 class Host:
     namespace: str
     address: str
+    port: str  # the other end of its veth link, on the hub's bridge
 
     def endpoint(self, port: int) -> str:
         return f"tcp/{self.address}:{port}"
@@ -95,6 +137,22 @@ class NetnsLab:
         process = run_in_netns(host.namespace, argv, **popen_kwargs)
         self.processes.append(process)
         return process
+
+    def limit_rate(self, host: Host, rate: str, burst: str, latency: str) -> None:
+        """A token bucket (`tc ... tbf rate R burst B latency L`) on both ends of `host`'s link,
+        so both what it sends and what it is sent are held to `rate`: a slow real link."""
+        _tc(host.namespace, "qdisc", "add", "dev", "eth0", "root", *_tbf(rate, burst, latency))
+        _tc(self.hub, "qdisc", "add", "dev", host.port, "root", *_tbf(rate, burst, latency))
+
+    def link_counters(self, host: Host) -> dict[str, dict[str, int]]:
+        """The root qdisc counters of `host`'s link per direction, "out" from the host and "in" to
+        it: bytes, packets, drops, and overlimits (packets a tbf held back: it really limited)."""
+        ends = {"out": (host.namespace, "eth0"), "in": (self.hub, host.port)}
+        counters = {}
+        for direction, (namespace, device) in ends.items():
+            (root,) = [qdisc for qdisc in json.loads(_tc(namespace, "-s", "-j", "qdisc", "show", "dev", device)) if qdisc.get("root")]
+            counters[direction] = {name: root[name] for name in ("bytes", "packets", "drops", "overlimits")}
+        return counters
 
     def _end_processes(self) -> None:
         for process in self.processes:
@@ -119,13 +177,12 @@ def netns_lab(host_count: int) -> Iterator[NetnsLab]:
         _ip("-n", lab.hub, "link", "add", "br0", "type", "bridge")
         _ip("-n", lab.hub, "link", "set", "br0", "up")
         for index in range(host_count):
-            host = Host(namespace=f"{stem}-h{index}", address=f"{TEST_SUBNET}.{index + 1}")
+            host = Host(namespace=f"{stem}-h{index}", address=f"{TEST_SUBNET}.{index + 1}", port=f"p{index}")
             _ip("netns", "add", host.namespace)
             created.append(host.namespace)
-            port = f"p{index}"
-            _ip("link", "add", "eth0", "netns", host.namespace, "type", "veth", "peer", "name", port, "netns", lab.hub)
-            _ip("-n", lab.hub, "link", "set", port, "master", "br0")
-            _ip("-n", lab.hub, "link", "set", port, "up")
+            _ip("link", "add", "eth0", "netns", host.namespace, "type", "veth", "peer", "name", host.port, "netns", lab.hub)
+            _ip("-n", lab.hub, "link", "set", host.port, "master", "br0")
+            _ip("-n", lab.hub, "link", "set", host.port, "up")
             _ip("-n", host.namespace, "addr", "add", f"{host.address}/24", "dev", "eth0")
             _ip("-n", host.namespace, "link", "set", "eth0", "up")
             _ip("-n", host.namespace, "link", "set", "lo", "up")

@@ -16,9 +16,11 @@ import tempfile
 import time
 import zipfile
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from cosim.config.loading import load_scenario
 from cosim.errors import FmuError, RunFault
@@ -28,7 +30,8 @@ from cosim.log.reader import RunLog, load_run
 from cosim.run import run_scenario
 
 from conftest import PAPER_SCENARIO
-from netns import netns_lab, require_netns
+from netns import NetnsLab, netns_lab, require_netns, require_tc
+from tcp_relay import relay_argv, stop_relay, wait_listening
 
 VESSELS = ("v1", "v2", "v3")
 
@@ -175,6 +178,97 @@ def test_agents_in_other_network_namespaces_give_the_same_result(paper_run: RunL
     run = load_run(log)
     assert_same_steps(run, paper_run)
     assert json.loads(run.run["edge_sources"]).keys() == {"v1->v2", "v2->v1", "v2->v3", "v3->v2"}
+
+
+def messages_by_topic(log: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """Each topic's messages as (log_time, data), in the order written: the log's bytes, NaN and all."""
+    topics: dict[str, list[tuple[int, bytes]]] = {}
+    with open(log, "rb") as stream:
+        for _, channel, message in make_reader(stream).iter_messages(log_time_order=False):
+            topics.setdefault(channel.topic, []).append((message.log_time, message.data))
+    return topics
+
+
+# Loss and delay on every edge, bursty loss on one: what the lockstep layer decides, whatever the wire does.
+LOSSY_LINKS = (
+    "links={default: {loss: {model: bernoulli, p: 0.3}, delay: {ticks: 1, jitter_ticks: 2}}, edges: {"
+    "v2->v3: {loss: {model: gilbert_elliott, p_good_to_bad: 0.1, p_bad_to_good: 0.3}}}}"
+)
+LOSSY_RUN = ["--set", LOSSY_LINKS, "--set", "time.duration=30"]
+TBF = {"rate": "1mbit", "burst": "4kb", "latency": "100ms"}  # below what the relay's host carries
+RELAY = {"delay_ms": 2.0, "jitter_ms": 3.0, "stall_every_ms": 250.0, "stall_ms": 50.0, "seed": 11, "lifetime": 90.0}
+
+
+class NamespaceRun(NamedTuple):
+    wall: float  # seconds from starting the orchestrator to its exit
+    summary: str  # the orchestrator's last line: its ticks and its own wall time
+    relay: dict[str, float] | None  # the relay's counters, when there was one
+
+
+def lossy_run_across_namespaces(lab: NetnsLab, log: Path, impaired: bool) -> NamespaceRun:
+    """The lossy run, routed: orchestrator on host 0, agents (its clients) on hosts 2 and 3.
+    Impaired, every veth is rate-limited and the agents dial a relay on host 1 that delays
+    and stalls what it forwards; else they dial the orchestrator."""
+    clock_host, relay_host, host_a, host_b = lab.hosts
+    clock_endpoint = clock_host.endpoint(7447)
+    dialled, relay = clock_endpoint, None
+    if impaired:
+        for host in lab.hosts:
+            lab.limit_rate(host, **TBF)
+        relay = lab.run(relay_host, relay_argv(f"{relay_host.address}:7447", f"{clock_host.address}:7447", **RELAY),
+                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_listening(relay)
+        dialled = relay_host.endpoint(7447)
+    began = time.monotonic()
+    orchestrator = lab.run(
+        clock_host,
+        cosim("orchestrate", str(PAPER_SCENARIO), *LOSSY_RUN, "--run-id", "lossy", "--mode", "router",
+              "--listen", clock_endpoint, "--log", str(log), "--no-figures", "--insecure"),
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(log.parent),
+    )
+    agents = [
+        lab.run(
+            host,
+            cosim("agent", str(PAPER_SCENARIO), *LOSSY_RUN, "--vessel", vessel, "--run-id", "lossy",
+                  "--mode", "client", "--connect", dialled, "--insecure"),
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=scratch(log.parent),
+        )
+        for vessel, host in (("v1", host_a), ("v2", host_b), ("v3", host_a))
+    ]
+    _, errors = orchestrator.communicate(timeout=120)
+    wall = time.monotonic() - began
+    agent_errors = [agent.communicate(timeout=30)[1] for agent in agents]
+    assert orchestrator.returncode == 0, (errors, agent_errors)
+    assert all(agent.returncode == 0 for agent in agents), agent_errors
+    return NamespaceRun(wall, errors.strip().splitlines()[-1], None if relay is None else stop_relay(relay))
+
+
+@pytest.mark.netns
+def test_impaired_real_links_change_only_the_timing_of_a_lossy_run(tmp_path: Path) -> None:
+    """The link model is the lockstep layer's: a real network that is slow (tbf on every veth)
+    and stalls (a relay holding each chunk 2-5 ms, and everything for 50 ms every 250 ms) makes
+    the run slower, never different: every topic holds the in-process run's bytes at its times."""
+    require_tc()
+    reference = tmp_path / "in-process.mcap"
+    run_scenario(load_scenario(PAPER_SCENARIO, LOSSY_RUN[1::2]), run_id="lossy", log_path=reference, figures=False)
+    edges = load_run(reference).edges
+    assert all(np.any(fields["dropped"] == 1) and np.nanmin(fields["age"]) >= 1 for fields in edges.values())
+    expected = messages_by_topic(reference)
+    with netns_lab(4) as lab:
+        plain = lossy_run_across_namespaces(lab, tmp_path / "plain.mcap", impaired=False)
+    with netns_lab(4) as lab:
+        impaired = lossy_run_across_namespaces(lab, tmp_path / "impaired.mcap", impaired=True)
+        links = {host.namespace: lab.link_counters(host) for host in lab.hosts}
+    print(f"plain: {plain.wall:.2f} s wall, {plain.summary}; impaired: {impaired.wall:.2f} s wall, {impaired.summary}")
+    print(f"relay: {impaired.relay}\ntbf: {links}")
+    assert messages_by_topic(tmp_path / "plain.mcap") == expected
+    assert messages_by_topic(tmp_path / "impaired.mcap") == expected
+    relay = impaired.relay
+    assert relay["connections"] - relay["refused_by_target"] >= 3  # every agent's session went through it
+    assert relay["bytes_to_target"] > 0 and relay["bytes_from_target"] > 0
+    assert relay["stalls"] > 0 and relay["stalled_s"] > 0 and relay["delayed_s"] > 0
+    assert all(ends["out"]["bytes"] > 0 and ends["in"]["bytes"] > 0 for ends in links.values())
+    assert any(end["overlimits"] > 0 for ends in links.values() for end in ends.values())  # a bucket ran dry
 
 
 @pytest.mark.netns
