@@ -1,7 +1,5 @@
 """`python -m cosim` is the `cosim` command (how agent processes are spawned)."""
 
-import sys
+from cosim.cli import entry
 
-from cosim.cli import main
-
-sys.exit(main())
+entry()

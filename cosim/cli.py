@@ -35,6 +35,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def entry() -> None:
+    """The `cosim` command: `main`, then the process ends with its code."""
+    end_process(main())
+
+
+def teardown_is_unsafe() -> bool:
+    """Whether this process left an FMU instance unfreed (`cosim.plant.fmi_access.unfreed_instances`)."""
+    plant_access = sys.modules.get("cosim.plant.fmi_access")  # loaded only by verbs that open FMUs
+    return plant_access is not None and bool(plant_access.unfreed_instances())
+
+
+def end_process(code: int) -> None:
+    """Exit with `code`; without the interpreter's teardown when it is unsafe: every file of
+    the run is closed by then, only the standard streams are left to flush."""
+    if teardown_is_unsafe():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -53,4 +74,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

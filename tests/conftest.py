@@ -6,7 +6,23 @@ from pathlib import Path
 
 import pytest
 
+from cosim.cli import end_process, teardown_is_unsafe
 from cosim.fmu.build import ensure_fmu
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    session.config.stash[_EXIT_STATUS] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """End the test process as the `cosim` command ends: a test that ran a PythonFMU in
+    process leaves its instance unfreed, and the interpreter's teardown is then unsafe."""
+    if teardown_is_unsafe():
+        end_process(config.stash.get(_EXIT_STATUS, 0))
+
+
+_EXIT_STATUS = pytest.StashKey[int]()
 
 
 @pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])

@@ -86,6 +86,17 @@ def _frees_unsafely(description: FmuDescription) -> bool:
     return (description.model.generationTool or "").startswith("PythonFMU")
 
 
+# Models of the instances this process left unfreed (see `FmiAccess.close`).
+_UNFREED: list[str] = []
+
+
+def unfreed_instances() -> tuple[str, ...]:
+    """The models whose instances this process could not free: its interpreter's teardown is
+    then unsafe (PythonFMU 0.7's library corrupts the heap as the process ends, and a native
+    library's exit handler that allocates afterwards, Zenoh's for one, aborts the process)."""
+    return tuple(_UNFREED)
+
+
 class FmiAccess(ABC):
     """One instantiated FMU. Subclasses fill in what differs between FMI 2 and FMI 3."""
 
@@ -298,7 +309,9 @@ class FmiAccess(ABC):
                     if not self.failed:
                         self._call(self.fmu.terminate)
                 finally:
-                    if not _frees_unsafely(self.description):
+                    if _frees_unsafely(self.description):
+                        _UNFREED.append(self.description.model.modelName)
+                    else:
                         self.fmu.freeInstance()
         finally:
             self._release_callbacks()
