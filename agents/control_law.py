@@ -10,8 +10,9 @@ every tick, and the agent packs the record straight into its bytes.
 
 Per tick the agent calls `control` then `advance` once per control sub-step (h / control_step of
 them, one by default), with the same neighbour messages each time (those of the tick, held), and
-`message` once after the last `advance`. Only the first `control` of a tick is logged; the law
-must take `h` from `advance` and never assume the tick's step.
+`message` once after the last `advance` (and once before the first tick). Only the first
+`control` of a tick is logged; the law must take `h` from `advance` and never assume the
+tick's step.
 """
 
 from __future__ import annotations
@@ -26,8 +27,11 @@ class ControlLaw(Protocol):
     #: length of the float64 vector sent to every out-neighbour each tick.
     message_size: int
 
-    def message(self) -> Sequence[float]:
-        """What the neighbours need from this vessel at the current tick (`message_size` floats)."""
+    def message(self, t: float) -> Sequence[float]:
+        """What the neighbours need from this vessel at the tick of time t (`message_size`
+        floats), or nothing (an empty sequence): no message this tick, the neighbours keep what
+        they have (event-triggered sending; only in runs with link models, which tell the
+        receivers the age of what they hold)."""
         ...
 
     def control(

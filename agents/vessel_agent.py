@@ -62,14 +62,20 @@ def age_field(source: str) -> str:
     return f"age.{source}"
 
 
+#: Record field, in runs with link models: 1 if the agent sent its message of the tick, 0 if
+#: its law sent nothing (event-triggered sending).
+SENT_FIELD = "tx.sent"
+
+
 def record_fields(
     law_fields: Mapping[str, int], in_neighbours: Sequence[str], message_size: int, *, ages: bool = False
 ) -> dict[str, int]:
     """An agent's full record: plant outputs and inputs, the law's fields, what it received
-    (and, with link models, the age of each neighbour's message)."""
+    (and, with link models, whether it sent its own message and the age of each neighbour's)."""
     fields = dict(PLANT_FIELDS) | dict(law_fields)
     fields |= {received_field(source): message_size for source in in_neighbours}
     if ages:
+        fields[SENT_FIELD] = 1
         fields |= {age_field(source): 1 for source in in_neighbours}
     return fields
 
@@ -91,7 +97,8 @@ class VesselAgent:
         """`control_step` (default: `step_size`) must divide `step_size`: `step_size /
         control_step` is rounded to the number of sub-steps per tick (to 1e-9 relative).
         `link_ages`: the run has link models; `step` is then given the messages' ages, the
-        record holds them, and the law is told them (`ControlLaw.received_ages`)."""
+        record holds them and whether the agent sent its own message, and the law is told
+        them (`ControlLaw.received_ages`)."""
         self.vessel_id = vessel_id
         self.in_neighbours = tuple(in_neighbours)
         self.out_neighbours = tuple(out_neighbours)
@@ -110,13 +117,24 @@ class VesselAgent:
         self._outputs: list[float] = plant.outputs().tolist()
         self._held_inputs: Sequence[float] = (0.0,) * len(VESSEL_INPUTS)
         self._received: list[tuple[float, ...]] = []  # the tick's neighbour messages, held over its sub-steps
+        self._sent = 1.0  # whether the law sent its message of the current tick
 
     def time_of(self, tick: int) -> float:
         # Multiplying (not accumulating) keeps every tick's time exact and transport-independent.
         return tick * self.sub_steps * self.control_step
 
     def message(self, tick: int) -> bytes:
-        return self._message.pack(*self.law.message())
+        """The message of `tick`; empty when the law sends nothing at this tick (the lockstep
+        still carries the empty frame where a message would go, so receivers know not to
+        wait for one)."""
+        values = self.law.message(self.time_of(tick))
+        if values or not self._message_size:
+            self._sent = 1.0
+            return self._message.pack(*values)
+        if not self.link_ages:
+            raise ValueError(f"{self.vessel_id}: a law that skips messages needs a run with link models (their ages)")
+        self._sent = 0.0
+        return b""
 
     def step(self, tick: int, inbox: Mapping[str, bytes], ages: Mapping[str, int] | None = None) -> bytes:
         """The record of `tick`. Without link models `inbox` holds every in-neighbour's message
@@ -146,6 +164,7 @@ class VesselAgent:
         missing = (math.nan,) * self._message_size
         for source in self.in_neighbours:
             flat += by_source.get(source, missing)
+        flat.append(self._sent)
         flat += [float(ages[source]) if source in by_source else math.nan for source in self.in_neighbours]
         return self.layout.pack(flat)
 

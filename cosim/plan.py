@@ -16,6 +16,7 @@ from typing import Any
 from agents.paths import DesiredPath
 from agents.records import RecordLayout
 from agents.vessel_agent import record_fields
+from cosim.config.links import LinksSpec
 from cosim.config.paths import build_path
 from cosim.config.resolved import ResolvedFmu, resolve_fmu
 from cosim.config.scenario import Scenario
@@ -47,7 +48,7 @@ class RunPlan:
     edges: tuple[tuple[str, str], ...]  # directed (source, target), both ways of each graph edge
     fleet: FleetEvaluator
     logged_fields: Mapping[str, int]  # a vessel's record less what it received (logged per edge)
-    links: LinkPlan | None = None  # the link models of the scenario's `links:` section, if any
+    links: LinkPlan | None = None  # the link models of the scenario's `links:` section (ideal ones for event sending)
     message_size: int = 1  # floats per message, every vessel's (the controller's for its settings)
 
     @property
@@ -108,12 +109,17 @@ def make_plan(scenario: Scenario) -> RunPlan:
     kind = controller_type(scenario.controller.type)
     ids = [v.id for v in scenario.vessels]
     graph = scenario.edge_indices()
-    linked = scenario.links is not None
     fmus = [resolve_fmu(vessel.fmu, scenario.current.u_c, scenario.current.v_c) for vessel in scenario.vessels]
     settings = [
         scenario.controller_of(index).vessel_settings(scenario, index, plant_parameters(fmu))
         for index, fmu in enumerate(fmus)
     ]
+    # A law that may skip messages needs the receivers told the age of what they hold: its run
+    # has link models, ideal ones (every message at its tick) where the scenario gives none.
+    links = scenario.links
+    if links is None and any(kind.skips_messages(controller) for controller in settings):
+        links = LinksSpec()
+    linked = links is not None
     sizes = {kind.message_size(controller) for controller in settings}
     if len(sizes) > 1:
         raise ValueError(f"the vessels' messages differ in size ({sorted(sizes)}): every vessel must send the same")
@@ -141,7 +147,7 @@ def make_plan(scenario: Scenario) -> RunPlan:
         controller=kind,
         vessels=tuple(vessels),
         edges=directed,
-        links=scenario.links.plan(scenario.seed, directed) if linked else None,
+        links=links.plan(scenario.seed, directed) if links is not None else None,
         fleet=kind.fleet(settings, graph),
         logged_fields=record_fields(kind.record_fields, (), message_size),
         message_size=message_size,

@@ -361,9 +361,11 @@ def test_missing_base_files_are_named_as_the_user_wrote_them(tmp_path: Path, mon
         ("cooperation_gains", 20, [0, 19], [3, 3], None),
         ("fleet_topology", 12, [0, 11], [3, 8], ["axis-base.png", "axis-graph.topology.png",
                                                  "heatmap-base-graph.topology.png"]),
-        ("link_loss", 20, [0, 19], [3, 8], None),
-        ("link_burst", 12, [0, 11], [3, 8], None),
-        ("link_delay", 24, [2, 14], [3, 8], None),  # 5 ticks of delay; case 23 (the ring, 4 s + jitter) fails by design
+        ("link_loss", 60, [0, 59], [3, 8], None),
+        ("link_burst", 36, [0, 35], [3, 8], None),
+        # 5 ticks of delay (event, predict); case 69 (the ring, 4 s + jitter, hold) fails by design
+        ("link_delay", 72, [8, 43], [3, 8], None),
+        ("link_event", 56, [4, 55], [3, 8], None),
     ],
 )
 def test_shipped_batches_load_and_a_slice_of_each_runs(

@@ -15,6 +15,7 @@ import pytest
 from test_distributed import cosim, scratch
 
 from cosim.config.loading import load_scenario
+from cosim.controllers.measures import link_notes
 from cosim.errors import ConfigError
 from cosim.log.reader import RunLog, load_run
 from cosim.run import run_scenario
@@ -142,6 +143,37 @@ def test_receiver_does_not_wait_for_a_lost_or_delayed_message() -> None:
     assert inbox.offer("a", 0, b"x") is Offer.STALE  # a second copy of a message already taken
 
 
+def test_an_empty_payload_is_nothing_sent_and_never_replaces_what_is_held() -> None:
+    """Event-triggered sending: the frame of a tick without a message is empty; the receiver
+    waits for it as for a message (it cannot know), then keeps the older value, one tick older."""
+    inbox = LinkedInbox({"a": EdgeLink(LinkParams(), 0, "a", "me")})
+    assert inbox.missing(0) == ("a",)
+    assert inbox.offer("a", 0, b"") is Offer.KEPT
+    assert inbox.take(0) == {}  # nothing heard yet
+    inbox.offer("a", 1, b"x")
+    assert inbox.take(1)["a"].age == 0
+    assert inbox.missing(2) == ("a",)
+    inbox.offer("a", 2, b"")
+    held = inbox.take(2)["a"]
+    assert held.payload == b"x" and held.age == 1
+
+
+def test_messages_still_in_flight_at_the_end_are_not_delivered(tmp_path: Path) -> None:
+    """10 s with every message 2 s late: the last 20 ticks' messages are sent, not dropped,
+    but never arrive; the summary counts them as sent only."""
+    log = tmp_path / "late.mcap"
+    result = run_scenario(
+        load_scenario(PAPER_SCENARIO, ["time.duration=10", "links={default: {delay: {ticks: 20}}}"]),
+        run_id="late", log_path=log, figures=False,
+    )
+    for (source, target), edge in load_run(log).edges.items():
+        key = f"link.{source}->{target}"
+        assert result.metrics[f"{key}.sent"] == 101 and result.metrics[f"{key}.delivered"] == 81, key
+        assert edge["dropped"].sum() == 0 and np.array_equal(edge["delivered"], np.arange(101) <= 80), key
+        assert result.metrics[f"{key}.bytes_per_s"] == pytest.approx(8 * 10.0), key
+    assert "link v1->v2: sent 101, delivered 81 (80.2%), mean age 20.00 ticks, 80 B/s" in link_notes(result.metrics)
+
+
 @pytest.mark.parametrize(
     ("setting", "key"),
     [
@@ -158,6 +190,19 @@ def test_bad_link_input_is_one_line_naming_the_key(setting: str, key: str) -> No
         load_scenario(PAPER_SCENARIO, [setting])
     message = str(caught.value)
     assert "\n" not in message and f"{key}:" in message, message
+
+
+def test_a_loss_without_its_model_names_the_key_and_the_models() -> None:
+    """`--set links.default.loss.p=0.3` on a scenario without a loss: the model is missing."""
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(PAPER_SCENARIO, ["links.default.loss.p=0.3"])
+    message = str(caught.value)
+    assert "\n" not in message and "paper.yaml" in message, message
+    assert "links.default.loss.model: required key is missing: one of 'bernoulli', 'gilbert_elliott'" in message
+    with pytest.raises(ConfigError) as caught:
+        load_scenario(PAPER_SCENARIO, ["links.default.loss.model=bernouli"])
+    assert "links.default.loss.model: expected one of 'bernoulli', 'gilbert_elliott', got 'bernouli' " \
+        "(did you mean 'bernoulli'?)" in str(caught.value)
 
 
 def test_the_cli_names_a_bad_link_in_one_line() -> None:

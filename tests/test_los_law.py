@@ -144,7 +144,7 @@ def test_record_layout_and_no_messages() -> None:
     circle = Circle(40.0)
     outputs = [45.0, 3.0, 2.0, 0.3, 0.01, 0.02]
     law = build_los(settings, circle)
-    assert law.message_size == 0 and tuple(law.message()) == ()
+    assert law.message_size == 0 and tuple(law.message(0.0)) == ()
     assert list(law.record_fields.items()) == [
         ("eta_d", 3), ("e_cross", 1), ("s_along", 1), ("gamma", 1), ("gamma_dot", 1), ("xi", 1),
         ("chi_d", 1), ("psi_err", 1), ("u_err", 1), ("y_int", 1),

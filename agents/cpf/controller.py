@@ -22,6 +22,11 @@ not heard from yet is left out of the coupling sum (docs/cpf-law.md, "Links").
 With `neighbour_data: predict` each message is (xi, xi_dot = gamma_dot / R), and the law uses
 each neighbour's xi_j extrapolated by its own rate from the instant it was sent instead:
 xi_j + xi_dot_j (t - s), s = t_k - a h the sending tick's time (`_predicted_xi`).
+
+With `neighbour_data: event` the receiver predicts alike, and the sender runs that same
+predictor on its own last message: it sends only when its xi departs from what its neighbours
+predict by more than a threshold, or when a heartbeat is due (`EventTrigger`); otherwise
+`message` returns nothing and the neighbours go on predicting from the last one.
 """
 
 from __future__ import annotations
@@ -48,7 +53,35 @@ CPF_RECORD_FIELDS = {
     "V3": 1,
 }
 CPF_MESSAGE_SIZE = 1  # xi (neighbour_data: hold)
-CPF_PREDICT_MESSAGE_SIZE = 2  # xi, xi_dot (neighbour_data: predict)
+CPF_PREDICT_MESSAGE_SIZE = 2  # xi, xi_dot (neighbour_data: predict or event)
+
+
+class EventTrigger:
+    """When a vessel sends under `neighbour_data: event`: its neighbours extrapolate the last
+    message sent, (xi_s, xi_dot_s) of time t_s, to xi_s + xi_dot_s (t - t_s); the vessel sends
+    at t when its own xi departs from that by more than `threshold`, when `heartbeat_ticks`
+    ticks have passed since the last message sent, and always at its first. The decision uses
+    nothing but the vessel's own state, so every transport sends the same messages."""
+
+    def __init__(self, threshold: float, heartbeat_ticks: int) -> None:
+        if not threshold >= 0.0 or heartbeat_ticks < 1:
+            raise ValueError(f"event trigger needs threshold >= 0 and heartbeat >= 1 tick, got {threshold!r}, {heartbeat_ticks!r}")
+        self.threshold = threshold
+        self.heartbeat_ticks = heartbeat_ticks
+        self._last: tuple[float, float, float] | None = None  # (t_s, xi_s, xi_dot_s) of the last message sent
+        self._silent = 0  # ticks since it
+
+    def fires(self, t: float, xi: float, xi_dot: float) -> bool:
+        """Whether the message of the tick at time t is sent (called once per tick, in order)."""
+        last = self._last
+        self._silent += 1
+        if last is not None and self._silent < self.heartbeat_ticks:
+            t_s, xi_s, xi_dot_s = last
+            if abs(xi - (xi_s + xi_dot_s * (t - t_s))) <= self.threshold:
+                return False
+        self._last = (t, xi, xi_dot)
+        self._silent = 0
+        return True
 
 
 def cpf_message_size(settings: CpfVesselSettings) -> int:
@@ -64,12 +97,20 @@ class CpfController:
     carry_neighbours_forward = True
 
     def __init__(
-        self, law: CpfLaw, c0: Sequence[float], truth: EvaluationTruth | None, neighbour_data: NeighbourData = "hold"
+        self,
+        law: CpfLaw,
+        c0: Sequence[float],
+        truth: EvaluationTruth | None,
+        neighbour_data: NeighbourData = "hold",
+        trigger: EventTrigger | None = None,
     ) -> None:
-        if neighbour_data not in ("hold", "predict"):
-            raise ValueError(f"neighbour_data must be 'hold' or 'predict', got {neighbour_data!r}")
+        if neighbour_data not in ("hold", "predict", "event"):
+            raise ValueError(f"neighbour_data must be 'hold', 'predict' or 'event', got {neighbour_data!r}")
+        if (neighbour_data == "event") != (trigger is not None):
+            raise ValueError("neighbour_data 'event' needs its trigger, and only it")
         self.law = law
-        self._predict = neighbour_data == "predict"
+        self._predict = neighbour_data != "hold"
+        self._trigger = trigger
         if self._predict:
             self.message_size = CPF_PREDICT_MESSAGE_SIZE
         self._exchange_times = array("d")  # predict: t of each tick's exchange (first control after a message)
@@ -90,14 +131,18 @@ class CpfController:
         """The controller state: gamma, gamma_dot, nu_c_hat (2), phi_hat (4)."""
         return tuple(self._c)
 
-    def message(self) -> tuple[float]:
+    def message(self, t: float) -> tuple[float, ...]:
+        """(xi,), or (xi, xi_dot) with predict and event; with event, () when not sent."""
         xi = self._c[0] / self.law.R
         self._xi_sent = xi
         self._xi_history.append(xi)
-        if self._predict:
-            self._new_exchange = True
-            return (xi, self._c[1] / self.law.R)
-        return (xi,)
+        if not self._predict:
+            return (xi,)
+        self._new_exchange = True
+        xi_dot = self._c[1] / self.law.R
+        if self._trigger is not None and not self._trigger.fires(t, xi, xi_dot):
+            return ()
+        return (xi, xi_dot)
 
     def received_ages(self, ages: Sequence[int]) -> None:
         """The age in ticks of each neighbour message `control` gets this tick (links)."""
@@ -184,4 +229,5 @@ def build_cpf_controller(settings: CpfVesselSettings, path: DesiredPath) -> CpfC
     gains = CpfGains(K1=s.K1, K2=s.K2, Sigma=s.Sigma, Gamma=s.Gamma, e=s.e, b=s.b, d=s.d, v_L=s.v_L)
     law = CpfLaw(path, s.R, gains, s.model)
     c0 = (s.gamma0, s.gamma_dot0, *s.nu_c_hat0, *s.phi_hat0)
-    return CpfController(law, c0, s.truth, s.neighbour_data)
+    trigger = EventTrigger(s.event_threshold, s.heartbeat_ticks) if s.neighbour_data == "event" else None
+    return CpfController(law, c0, s.truth, s.neighbour_data, trigger)

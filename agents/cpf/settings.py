@@ -10,8 +10,10 @@ from agents.cpf.model import NominalModel
 
 #: What the law uses for a neighbour's xi_j between fresh messages (docs/cpf-law.md, "Links"):
 #: "hold" the last received value, carried by the own progress since it was sent; "predict" it
-#: extrapolated by the neighbour's own rate xi_dot_j, sent along with it.
-NeighbourData = Literal["hold", "predict"]
+#: extrapolated by the neighbour's own rate xi_dot_j, sent along with it; "event" as predict,
+#: but each vessel sends only when its xi departs from that prediction by more than a threshold
+#: (or a heartbeat is due), so the exchange rate adapts to need.
+NeighbourData = Literal["hold", "predict", "event"]
 
 Triple = tuple[float, float, float]
 Quadruple = tuple[float, float, float, float]
@@ -47,6 +49,10 @@ class CpfVesselSettings:
     phi_hat0: Quadruple
     truth: EvaluationTruth | None  # None when the plant's parameters are unknown here
     neighbour_data: NeighbourData = "hold"
+    #: "event": send when |xi - predicted xi| > event_threshold (units of xi), and at the latest
+    #: heartbeat_ticks ticks after the last message sent
+    event_threshold: float = 0.0
+    heartbeat_ticks: int = 1
 
     @property
     def v_d(self) -> float:
@@ -55,5 +61,5 @@ class CpfVesselSettings:
 
     @property
     def message_size(self) -> int:
-        """Floats per message: xi, and with "predict" its rate xi_dot = gamma_dot / R."""
-        return 2 if self.neighbour_data == "predict" else 1
+        """Floats per message: xi, and with "predict" or "event" its rate xi_dot = gamma_dot / R."""
+        return 1 if self.neighbour_data == "hold" else 2

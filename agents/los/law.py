@@ -134,7 +134,7 @@ class LosController:
         self._held: _Held | None = None
         self._last_u: tuple[float, float] | None = None  # (u_r, h) of the last advanced step
 
-    def message(self) -> tuple[()]:
+    def message(self, t: float) -> tuple[()]:
         return ()
 
     def guidance(self, x: float, y: float, chi: float, U: float, gamma: float, y_int: float) -> Guidance:

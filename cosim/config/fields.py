@@ -47,20 +47,23 @@ def unknown_key(key: object, valid: Iterable[str]) -> PydanticCustomError:
     )
 
 
-def model_for_type(value: Any, types: Mapping[str, Any], what: str, default: str | None = None) -> Any:
-    """The model (or entry) of `types` that a typed section's `type` key names: the one chooser
-    of every section that is a union of models (paths, controllers, estimators), so each gets
-    the same one-line errors. `default` is the type of a section that leaves `type` out."""
+def model_for_type(
+    value: Any, types: Mapping[str, Any], what: str, default: str | None = None, key: str = "type"
+) -> Any:
+    """The model (or entry) of `types` that a typed section's `type` key (or `key`) names: the
+    one chooser of every section that is a union of models (paths, controllers, estimators,
+    loss models), so each gets the same one-line errors. `default` is the type of a section
+    that leaves the key out."""
     if not isinstance(value, Mapping):
         raise expected(what)
     choices = ", ".join(repr(name) for name in types)
-    if "type" not in value and default is None:
-        raise located(f"required key is missing: one of {choices}", ("type",))
-    kind = value.get("type", default)
+    if key not in value and default is None:
+        raise located(f"required key is missing: one of {choices}", (key,))
+    kind = value.get(key, default)
     chosen = types.get(kind) if isinstance(kind, str) else None
     if chosen is None:
         hint = suggestion(kind, types) if isinstance(kind, str) else ""
-        raise located(f"expected one of {choices}, got {kind!r}{hint}", ("type",))
+        raise located(f"expected one of {choices}, got {kind!r}{hint}", (key,))
     return chosen
 
 

@@ -19,10 +19,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, Field, ValidationInfo, model_validator
+from pydantic import AfterValidator, Field, ValidationInfo, WrapValidator, model_validator
 
 from agents.graph import topology_edges
-from cosim.config.fields import NonNegativeInt, Number, PositiveInt, StrictModel, located
+from cosim.config.fields import NonNegativeInt, Number, PositiveInt, StrictModel, located, model_for_type
 from cosim.transport.links import Bernoulli, GilbertElliott, LinkParams, LinkPlan
 
 _PROBABILITY = ("p", "p_good_to_bad", "p_bad_to_good", "loss_good", "loss_bad")
@@ -52,8 +52,20 @@ class DelaySpec(StrictModel):
     jitter_ticks: NonNegativeInt = 0
 
 
+LOSS_MODELS = {"bernoulli": BernoulliLoss, "gilbert_elliott": GilbertElliottLoss}
+
+
+def _choose_loss_model(value: Any, handler: Any) -> BernoulliLoss | GilbertElliottLoss | None:
+    """Validate a loss by the model its `model` key names, so that a loss given without one
+    (`--set links.default.loss.p=0.3` on a scenario without a loss) says which to name."""
+    if value is None or isinstance(value, (BernoulliLoss, GilbertElliottLoss)):
+        return value
+    what = "a loss model: a mapping with a 'model' key"
+    return model_for_type(value, LOSS_MODELS, what, key="model").model_validate(value)
+
+
 class LinkSpec(StrictModel):
-    loss: Annotated[BernoulliLoss | GilbertElliottLoss, Field(discriminator="model")] | None = None
+    loss: Annotated[BernoulliLoss | GilbertElliottLoss | None, WrapValidator(_choose_loss_model)] = None
     delay: DelaySpec = Field(default_factory=DelaySpec)
     period: PositiveInt = 1  # a message every `period` ticks (ticks 0, period, 2 period, ...)
 

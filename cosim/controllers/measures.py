@@ -33,20 +33,33 @@ def time_to_converge(t: np.ndarray, within: np.ndarray) -> float:
     return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
 
 
-def link_measures(log: RunLog) -> dict[str, float]:
-    """Per directed edge of a run with link models: messages sent (one per tick), delivered
-    (not dropped by the link; a delayed one may still be in flight at the end), and the mean
-    age in ticks of the value its receiver used (over the ticks it had one). Empty without."""
+def link_measures(log: RunLog, message_size: int | None) -> dict[str, float]:
+    """Per directed edge of a run with link models: messages sent (one per tick, fewer with
+    event-triggered sending), delivered (arrived by the end of the run: not dropped by the
+    link, nor still in flight), the mean age in ticks of the value its receiver used (over the
+    ticks it had one) and the payload bytes sent per second (float64s of `message_size`, or as
+    many as the log's payloads hold); and over the edges, the mean messages sent and delivered
+    per second. Empty without link models."""
     result: dict[str, float] = {}
+    span = log.t.size * (float(log.t[1] - log.t[0]) if log.t.size > 1 else math.nan)  # one message a tick
+    sent_rates, delivered_rates = [], []
     for (source, target), edge in log.edges.items():
-        if "dropped" not in edge:
+        if "sent" not in edge:
             continue
-        dropped, age = edge["dropped"], edge["age"]
+        sent, delivered, age = edge["sent"], edge["delivered"], edge["age"]
         held = age[~np.isnan(age)]
+        count = float(np.count_nonzero(sent))
+        size = message_size if message_size is not None else int(np.prod(edge["value"].shape[1:]))
         key = f"link.{source}->{target}"
-        result[f"{key}.sent"] = float(dropped.size)
-        result[f"{key}.delivered"] = float(np.count_nonzero(dropped == 0.0))
+        result[f"{key}.sent"] = count
+        result[f"{key}.delivered"] = float(np.count_nonzero(delivered))
         result[f"{key}.mean_age"] = float(held.mean()) if held.size else math.nan
+        result[f"{key}.bytes_per_s"] = count * 8 * size / span
+        sent_rates.append(count / span)
+        delivered_rates.append(result[f"{key}.delivered"] / span)
+    if sent_rates:
+        result["link_sent_rate"] = float(np.mean(sent_rates))
+        result["link_delivered_rate"] = float(np.mean(delivered_rates))
     return result
 
 
@@ -60,6 +73,6 @@ def link_notes(values: dict[str, float]) -> tuple[str, ...]:
             share = delivered / sent if sent else math.nan
             notes.append(
                 f"link {edge}: sent {sent:.0f}, delivered {delivered:.0f} ({share:.1%}), "
-                f"mean age {values[f'link.{edge}.mean_age']:.2f} ticks"
+                f"mean age {values[f'link.{edge}.mean_age']:.2f} ticks, {values[f'link.{edge}.bytes_per_s']:.0f} B/s"
             )
     return tuple(notes)

@@ -148,6 +148,10 @@ class LinkedInbox:
     is due. Tick k then holds, per sender, the newest message (highest sending tick) of those
     delivered at or before k, with age k - s; a sender with nothing delivered yet is left out.
     Ticks are taken in order 0, 1, 2, ...
+
+    An empty payload says "nothing sent at this tick" (event-triggered sending): the lockstep
+    carries it where the message would have gone, so the receiver knows not to wait, and it
+    never replaces what the receiver holds.
     """
 
     def __init__(self, links: dict[str, EdgeLink], *, max_ahead: int = 16) -> None:
@@ -159,7 +163,6 @@ class LinkedInbox:
         self._due: dict[int, list[tuple[str, int]]] = {}  # delivery tick -> (sender, sending tick)
         self._pending: dict[tuple[str, int], bytes] = {}
         self._held: dict[str, tuple[int, bytes]] = {}
-        self.delivered_now: dict[str, int] = {}  # per sender: messages delivered at the last tick taken
 
     def _evaluate_to(self, tick: int) -> None:
         while self._evaluated <= tick:
@@ -199,13 +202,10 @@ class LinkedInbox:
         missing = self.missing(tick)
         if missing:
             raise ValueError(f"tick {tick} is incomplete: no frame yet from {', '.join(missing)}")
-        delivered = dict.fromkeys(self.senders, 0)
         for sender, sent in self._due.pop(tick, ()):
             payload = self._pending.pop((sender, sent))
-            delivered[sender] += 1
-            if sender not in self._held or sent > self._held[sender][0]:
+            if payload and (sender not in self._held or sent > self._held[sender][0]):
                 self._held[sender] = (sent, payload)
-        self.delivered_now = delivered
         self._floor = tick + 1
         return {
             sender: Held(self._held[sender][1], tick - self._held[sender][0])
