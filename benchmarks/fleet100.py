@@ -37,7 +37,7 @@ from cosim.config.loading import load_scenario
 from cosim.controllers.cpf import THETA_TOLERANCE, Z1_TOLERANCE, ZETA_TOLERANCE
 from cosim.controllers.measures import time_to_converge
 from cosim.locations import CONFIGS
-from cosim.log.reader import RunLog
+from cosim.log.reader import RunLog, load_run
 from cosim.run import run_scenario
 
 from process_cpu import TickMeter
@@ -137,7 +137,7 @@ def run_once(transport: str, count: int, duration: float, folder: Path, every: f
         sampler.stop()
     wall = time.perf_counter() - started
     first_tick = meter.first[0] - started if meter.first else float("nan")
-    c = convergence(result.log, scenario.edge_indices())
+    c = convergence(load_run(result.log_path), scenario.edge_indices())  # xi of every link: the log has it
     print(
         f"{transport:9s} {count} vessels, {duration:g} s ({scenario.steps} steps): wall {wall:6.1f} s "
         f"(up to tick 0: {first_tick:5.1f} s; then {meter.rate():6.1f} ticks/s, "
@@ -150,7 +150,7 @@ def run_once(transport: str, count: int, duration: float, folder: Path, every: f
 
     ticking = (meter.first[0], meter.last[0]) if meter.first and meter.last else (math.inf, -math.inf)
     print(f"{'':9s} peak memory while ticking: {megabytes(sampler.peaks(*ticking))}")
-    print(f"{'':9s} peak memory over the run:  {megabytes(sampler.peaks())} (start-up, log read back, metrics included)")
+    print(f"{'':9s} peak memory over the run:  {megabytes(sampler.peaks())} (start-up, metrics included)")
     def since(t: float) -> str:
         return "never" if np.isnan(t) else f"t = {t:.1f} s"
 

@@ -6,7 +6,9 @@ ring (configs/ring8.yaml), each a full co-simulation (FMU plants, CPF law, MCAP 
 the bare barrier (clock -> states -> records, no physics, no log) with the same number of agent
 processes and the same graph, timed in the same run. Goal: at least 80 % of the barrier's rate.
 Beside the rates: the CPU time a tick costs all processes together, and how many cores they
-kept busy (near the machine's core count, CPU time and not message latency sets the rate).
+kept busy (near the machine's core count, CPU time and not message latency sets the rate). That
+CPU is set against the barrier's plus 1.2 times what the same ticks cost in one process (the
+in-process run timed in the same run): goal, the co-simulation's CPU per tick within it.
 
 The co-simulation runs secure (`cosim run --transport zenoh`'s default: throw-away keys, the
 orchestrator a TLS router with the run's access control, the agents its clients) and plain
@@ -47,6 +49,17 @@ def co_simulation(config: Path, ticks: int, folder: Path, secure: bool) -> tuple
     return meter, edges
 
 
+def in_process(config: Path, ticks: int, folder: Path) -> TickMeter:
+    """The same co-simulation in one process: the CPU a tick costs without Zenoh."""
+    probe = load_scenario(config)
+    scenario = load_scenario(
+        config, [f"time.duration={(ticks - 1) * probe.time.step}", "transport.kind=inprocess", "log.figures=false"]
+    )
+    meter = TickMeter(last_tick=scenario.steps)
+    run_scenario(scenario, log_path=folder / f"{scenario.name}-inprocess.mcap", on_step=meter)
+    return meter
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000)
@@ -61,6 +74,8 @@ def main() -> None:
                 runs[secure], edges = co_simulation(config, args.ticks, Path(folder), secure)
             n = len(load_scenario(config).vessels)
             barrier = bare_barrier(n, edges, args.ticks, zenoh_mode="peer")
+            alone = in_process(config, args.ticks, Path(folder))
+            budget = barrier.cpu_per_tick() + 1.2 * alone.cpu_per_tick()
             print(f"{config.name:12s} {n} agent processes; bare barrier (plain peers) {barrier.rate():6.0f} ticks/s, "
                   f"CPU per tick {1e6 * barrier.cpu_per_tick():5.0f} us, cores busy {barrier.cores_busy():.2f} of {os.cpu_count()}")
             for secure, run in runs.items():
@@ -69,6 +84,12 @@ def main() -> None:
                     f"{'':12s} co-simulation {label:28s} {run.rate():6.0f} ticks/s, ratio to barrier "
                     f"{run.rate() / barrier.rate():5.1%} (goal >= 80 %); CPU per tick {1e6 * run.cpu_per_tick():5.0f} us; "
                     f"cores busy {run.cores_busy():.2f}"
+                )
+                print(
+                    f"{'':12s}   CPU per tick {1e6 * run.cpu_per_tick():5.0f} us against the barrier's plus 1.2x in process "
+                    f"({1e6 * barrier.cpu_per_tick():.0f} + 1.2 x {1e6 * alone.cpu_per_tick():.0f} = {1e6 * budget:.0f} us): "
+                    f"{'met' if run.cpu_per_tick() <= budget else 'not met'}; over the barrier "
+                    f"{(run.cpu_per_tick() - barrier.cpu_per_tick()) / alone.cpu_per_tick():.1f}x the in-process CPU"
                 )
             if len(runs) == 2:
                 print(f"{'':12s} TLS costs {runs[True].cpu_per_tick() / runs[False].cpu_per_tick() - 1:+.1%} CPU per tick, "

@@ -8,9 +8,11 @@
 # The graph is a star around v001: with the paper's gains a ring or a line of a hundred couples
 # the far ends too weakly to agree within the run (the ring's xi still spread over 1.5 at 600 s);
 # a star agrees through v001 in two hops with as few links as the ring (99), so over Zenoh the
-# traffic is the ring's. v_L = 0.3 m/s keeps the outermost path at 0.6 m/s, and the residual
-# the tick's exchange leaves on each link (neighbours' xi are held over a tick, about
-# v_L h / 2 behind) below the 0.05 the project allows.
+# traffic is the ring's. v_L = 0.3 m/s keeps the outermost path at 0.6 m/s. Each link keeps a
+# residual disagreement that grows with the control law's sampling period, whatever the
+# neighbour-data policy: with the law run at h = 0.1 s |theta|, the sum over the 99 links,
+# settles at 0.18; at a control step of 0.02 s (five local updates per exchange; the exchange
+# stays at 10 Hz) it settles at 0.037, below the 0.05 of the convergence criterion.
 #
 #   cosim run configs/fleet100.yaml                      # in process
 #   cosim run configs/fleet100.yaml --transport zenoh    # a hundred agent processes
@@ -32,6 +34,7 @@ fleet:
 graph: {edges: null, topology: star}
 
 controller: {v_L: 0.3}
+time: {control_step: 0.02}
 
 # Over Zenoh a hundred agent processes start on however few cores there are: about a minute on
 # two, so they are given five before the run is called off.

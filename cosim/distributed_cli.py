@@ -15,7 +15,7 @@ from cosim.config.loading import load_scenario
 from cosim.config.scenario import Scenario
 from cosim.controllers.registry import controller_type
 from cosim.errors import ConfigError
-from cosim.run_cli import add_scenario_arguments, console, print_summary
+from cosim.run_cli import add_scenario_arguments, add_view_arguments, console, live_address, print_summary
 
 if TYPE_CHECKING:
     from cosim.security.certificates import KeyFolder, TlsIdentity
@@ -46,6 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_zenoh_arguments(orchestrate)
     orchestrate.add_argument("--log", type=Path, help="MCAP file to write (default: the scenario's log.path)")
     orchestrate.add_argument("--no-figures", action="store_true", help="skip the trajectory and error figures")
+    add_view_arguments(orchestrate)
     orchestrate.set_defaults(handler=orchestrate_verb)
 
 
@@ -120,6 +121,7 @@ def orchestrate_verb(args: argparse.Namespace) -> int:
     result = run_scenario(
         scenario, run_id=args.run_id, log_path=args.log,
         figures=False if args.no_figures else None, zenoh=settings,
+        live=live_address(args), realtime=args.realtime,
     )
     print_summary(controller_type(scenario.controller.type), result.log, result.metrics)
     console.print(f"log: {result.log_path}  ({result.ticks} ticks in {result.wall_time:.1f} s)")

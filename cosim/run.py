@@ -16,20 +16,25 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cosim.assembly import build_agents, close_agents, fmu_file
 from cosim.config.scenario import Scenario
-from cosim.local_agents import spawned_orchestrator
-from cosim.log.reader import RunLog, load_run
+from cosim.controllers.registry import controller_type
+from cosim.log.live import LiveView
+from cosim.log.reader import RunLog
 from cosim.log.writer import RunLogWriter, finish_on_signals
+from cosim.pacing import paced
 from cosim.plan import RunPlan, make_plan
-from cosim.step_recorder import StepRecorder
+from cosim.step_recorder import LINK_EDGE_FIELDS, StepRecorder
 from cosim.transport.inprocess import InProcessTransport
 from cosim.transport.lockstep import Transport, drive
-from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
-from cosim.transport.zenoh_session import ZenohSettings
+
+if TYPE_CHECKING:
+    from cosim.figure_worker import FigureWorkers
+    from cosim.transport.zenoh_session import ZenohSettings
 
 PATH_DRAWING_POINTS = 400
 
@@ -46,7 +51,7 @@ class RunResult:
     ticks: int
     wall_time: float
     metrics: dict[str, float]
-    log: RunLog  # the log as read back, so callers need not read it again
+    log: RunLog  # what the run kept for its metrics and figures (`cosim.history`), not read back
     figures: list[Path] = field(default_factory=list)
 
 
@@ -60,8 +65,12 @@ def path_drawings(plan: RunPlan) -> dict[str, np.ndarray]:
     return drawings
 
 
-def open_log(plan: RunPlan, run_id: str, log_path: Path, sessions: dict[str, str] | None = None) -> RunLogWriter:
-    """The run's log; `sessions` (vessel -> Zenoh session id) gives each edge's source session."""
+def open_log(
+    plan: RunPlan, run_id: str, log_path: Path, sessions: dict[str, str] | None = None,
+    live: tuple[str, int] | None = None,
+) -> RunLogWriter:
+    """The run's log; `sessions` (vessel -> Zenoh session id) gives each edge's source session;
+    `live` (host, port) serves it on a Foxglove WebSocket server as well, while it is written."""
     scenario = plan.scenario
     return RunLogWriter(
         log_path,
@@ -77,7 +86,9 @@ def open_log(plan: RunPlan, run_id: str, log_path: Path, sessions: dict[str, str
         edge_payload_length=plan.message_size,
         flush_every=scenario.log.flush_every,
         edge_sources={(a, b): sessions[a] for a, b in plan.edges if a in sessions} if sessions else None,
-        edge_fields=None if plan.links is None or not plan.edges else {"dropped": 1, "age": 1},
+        edge_fields=None if plan.links is None or not plan.edges else LINK_EDGE_FIELDS,
+        norm_fields=[name for name, length in plan.logged_fields.items() if length > 1],
+        live=None if live is None else LiveView(*live),
     )
 
 
@@ -89,6 +100,9 @@ def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None, *, s
     scenario = plan.scenario
     timeouts = {"deadline": scenario.transport.deadline, "start_timeout": scenario.transport.start_timeout}
     if zenoh is not None:
+        # lazy: Zenoh and the run's TLS keys are start-up an in-process run never needs
+        from cosim.transport.zenoh_orchestrator import ZenohOrchestrator
+
         with ZenohOrchestrator(plan.ids, zenoh.run_keys(run_id), zenoh, edges=plan.edges, **timeouts) as orchestrator:
             yield orchestrator
     elif scenario.transport.kind == "inprocess":
@@ -98,10 +112,27 @@ def open_transport(plan: RunPlan, run_id: str, zenoh: ZenohSettings | None, *, s
         finally:
             close_agents(agents)
     else:
+        # lazy: Zenoh and the run's TLS keys are start-up an in-process run never needs
+        from cosim.local_agents import spawned_orchestrator
+
         for vessel in plan.vessels:
             fmu_file(vessel.fmu)  # build the project's FMUs once, before the agents race for them
         with spawned_orchestrator(plan, run_id, secure=secure, **timeouts) as orchestrator:
             yield orchestrator
+
+
+@contextmanager
+def figure_workers(scenario: Scenario, draw: bool) -> Iterator[FigureWorkers | None]:
+    """The processes that draw the run's figures, started now so that their start-up overlaps
+    the run (`cosim.figure_worker`); None when the run draws none."""
+    if not draw:
+        yield None
+        return
+    # lazy: the workers' process machinery is start-up a run without figures never needs
+    from cosim.figure_worker import FigureWorkers
+
+    with FigureWorkers(len(controller_type(scenario.controller.type).figures)) as workers:
+        yield workers
 
 
 def run_scenario(
@@ -113,26 +144,33 @@ def run_scenario(
     figures: bool | None = None,
     zenoh: ZenohSettings | None = None,
     secure: bool = True,
+    live: tuple[str, int] | None = None,
+    realtime: float | None = None,
 ) -> RunResult:
     """Run `scenario`; ticks 0..steps, the last one only recorded.
 
     In process by default; over Zenoh with agents spawned here when the scenario says so (over
     TLS with throw-away keys unless not `secure`); with `zenoh` settings, as the orchestrator of
-    agents started elsewhere (`cosim agent`).
+    agents started elsewhere (`cosim agent`). `live` (host, port): served to Foxglove while it
+    runs; `realtime`: the clock paced to that many simulated seconds per wall second.
     """
     run_id = run_id or new_run_id()
     log_path = Path(log_path) if log_path is not None else scenario.log_path(run_id)
-    started = time.perf_counter()
-    plan = make_plan(scenario)
-    with open_transport(plan, run_id, zenoh, secure=secure) as transport:
-        transport.start()
-        with open_log(plan, run_id, log_path, transport.sessions()) as writer, finish_on_signals(writer):
-            recorder = StepRecorder(plan, writer, on_step)
-            drive(transport, plan.ticks, recorder)
-    wall_time = time.perf_counter() - started
-    log = load_run(log_path)
-    settings = [v.controller for v in plan.vessels]
-    result = RunResult(run_id, log_path, recorder.ticks_done, wall_time, plan.controller.metrics(log, settings), log)
-    if scenario.log.figures if figures is None else figures:
-        result.figures = plan.controller.figures(log, log_path.with_suffix(""))
+    with figure_workers(scenario, scenario.log.figures if figures is None else figures) as drawers:
+        started = time.perf_counter()
+        plan = make_plan(scenario)
+        with open_transport(plan, run_id, zenoh, secure=secure) as transport:
+            transport.start()
+            with open_log(plan, run_id, log_path, transport.sessions(), live) as writer, finish_on_signals(writer):
+                recorder = StepRecorder(plan, writer, on_step)
+                drive(transport, plan.ticks, paced(recorder, writer, plan.time_of, realtime))
+        wall_time = time.perf_counter() - started
+        log = recorder.history.run_log(
+            log_path, {"run_id": run_id, "scenario_name": scenario.name, "seed": str(scenario.seed)},
+            scenario.to_yaml(), path_drawings(plan),
+        )
+        settings = [v.controller for v in plan.vessels]
+        result = RunResult(run_id, log_path, recorder.ticks_done, wall_time, plan.controller.metrics(log, settings), log)
+        if drawers is not None:
+            result.figures = drawers.draw(plan.controller.figures, log, log_path.with_suffix(""))
     return result

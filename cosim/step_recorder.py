@@ -1,4 +1,5 @@
-"""The orchestrator's per-tick work, whatever the transport: decode, evaluate, log in a fixed order."""
+"""The orchestrator's per-tick work, whatever the transport: decode, evaluate, log in a fixed
+order, and keep what the run's metrics and figures need."""
 
 from __future__ import annotations
 
@@ -6,9 +7,13 @@ import operator
 import struct
 from collections.abc import Callable, Mapping
 
-from agents.vessel_agent import age_field, received_field
+from agents.vessel_agent import SENT_FIELD, age_field, received_field
+from cosim.history import RunHistory
 from cosim.log.writer import RunLogWriter
 from cosim.plan import RunPlan
+
+#: The edge fields of a run with link models, after each edge's payload (`StepRecorder._with_drops`).
+LINK_EDGE_FIELDS = {"sent": 1, "delivered": 1, "dropped": 1, "age": 1}
 
 
 class StepRecorder:
@@ -19,9 +24,11 @@ class StepRecorder:
     path of a co-simulated run, so a tick's records are unpacked once into one flat tuple, and
     the fleet evaluator and the writer take their numbers from it by precomputed positions.
 
-    With link models each edge's message also says whether the link dropped the message sent
-    at the tick (the recorder evaluates the same seeded models the agents do) and the age of the
-    value the receiver used (from the receiver's record).
+    With link models each edge's message also says whether its source sent the message of the
+    tick (from the sender's record), whether that message reaches the receiver by the end of
+    the run or the link dropped it (the recorder evaluates the same seeded models the agents
+    do; a message not sent is neither), and the age of the value the receiver used (from the
+    receiver's record).
     """
 
     def __init__(self, plan: RunPlan, writer: RunLogWriter, on_step: Callable[[int], None] | None = None) -> None:
@@ -39,6 +46,8 @@ class StepRecorder:
             }
             start += vessel.layout.size
         self._evaluate_fleet = plan.fleet.packed([where[v] for v in plan.ids])
+        self._ids = plan.ids  # a property that builds its tuple: taken once
+        self.history = RunHistory(plan, where, LINK_EDGE_FIELDS if plan.links is not None and plan.edges else {})
         # Where each number the writer takes lies in a tick's flat values: every vessel's logged
         # fields, then every edge's payload as its target received it.
         positions: list[int] = []
@@ -50,37 +59,45 @@ class StepRecorder:
             place = where[target][received_field(source)]
             positions += range(place.start, place.stop)
             if plan.links is not None:
-                positions.append(where[target][age_field(source)].start)
+                positions += (where[source][SENT_FIELD].start, where[target][age_field(source)].start)
         self._arrange = operator.itemgetter(*positions)
         self._links = None if plan.links is None else [plan.links.edge(a, b) for a, b in plan.edges]
         self._payload = plan.message_size
+        self._final_tick = plan.scenario.steps
 
     def __call__(self, tick: int, records: Mapping[str, bytes]) -> None:
-        blobs = [records[v] for v in self.plan.ids]
+        blobs = [records[v] for v in self._ids]
         if list(map(len, blobs)) != self._sizes:
             for vessel, blob in zip(self.plan.vessels, blobs):
                 if len(blob) != vessel.layout.byte_size:
                     raise ValueError(f"vessel {vessel.id}: record of {len(blob)} bytes at tick {tick}, "
                                      f"its layout has {vessel.layout.byte_size}")
-        values = self._unpack(b"".join(blobs))
+        flat = b"".join(blobs)
+        values = self._unpack(flat)
         arranged = self._arrange(values)
         split = self._vessel_length
         edges = arranged[split:]
         if self._links is not None:
             edges = self._with_drops(tick, edges)
-        self.writer.write_packed_step(
-            tick, self.plan.time_of(tick), arranged[:split], self._evaluate_fleet(values), edges
-        )
+        fleet = self._evaluate_fleet(values)
+        self.writer.write_packed_step(tick, self.plan.time_of(tick), arranged[:split], fleet, edges)
+        self.history.keep(tick, flat, fleet, edges)
         self.ticks_done = tick + 1
         if self.on_step is not None:
             self.on_step(tick)
 
     def _with_drops(self, tick: int, edges: tuple[float, ...]) -> list[float]:
-        """Per edge (payload..., age) to (payload..., dropped, age)."""
-        stride = self._payload + 1
+        """Per edge (payload..., sent, age) to (payload..., sent, delivered, dropped, age)."""
+        size = self._payload
+        stride = size + 2
         out: list[float] = []
         for rank, link in enumerate(self._links or ()):
             start = rank * stride
-            out += edges[start : start + self._payload]
-            out += (1.0 if link.dropped(tick) else 0.0, edges[start + self._payload])
+            out += edges[start : start + size]
+            if not edges[start + size]:
+                out += (0.0, 0.0, 0.0)  # nothing sent: nothing to lose
+            else:
+                arrival = link.delivery(tick)
+                out += (1.0, 0.0, 1.0) if arrival is None else (1.0, float(arrival <= self._final_tick), 0.0)
+            out.append(edges[start + size + 1])
         return out

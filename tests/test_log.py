@@ -1,23 +1,21 @@
-"""The run log: bit-identical round trip, simulation-time stamps, Foxglove schemas, the
-scenario inside the file, and recovery of killed or signalled runs."""
+"""The run log: bit-identical round trip, simulation-time stamps, the records' ROS 1 schemas and
+Foxglove's official ones, the scenario inside the file, and recovery of killed or signalled runs."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
 import selectors
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import jsonschema
 import numpy as np
-import orjson
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
@@ -26,6 +24,7 @@ from cosim.errors import CosimError
 from cosim.log.reader import load_run
 from cosim.log.writer import RunLogWriter, finish_on_signals
 
+import log_messages
 import synthetic_run as synthetic
 from synthetic_run import write_step
 
@@ -64,10 +63,12 @@ def assert_steps_match(log, ticks: range) -> None:
 
 
 def raw_messages(path: Path):
-    with open(path, "rb") as stream:
-        reader = make_reader(stream)
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            yield schema, channel, message, json.loads(message.data)
+    """(schema, channel, message, decoded), decoded by the schemas the file carries."""
+    yield from log_messages.messages(path)
+
+
+def stamp_ns(timestamp) -> int:
+    return timestamp.seconds * 1_000_000_000 + timestamp.nanos
 
 
 @pytest.fixture(scope="module")
@@ -102,10 +103,10 @@ def test_log_time_is_simulation_time_in_nanoseconds(run_file):
         seen_topics.add(channel.topic)
         if "t" in decoded:  # step records and edge messages
             expected = round(decoded["t"] * 1e9)
-        else:  # Foxglove messages carry the time as {sec, nsec}
-            stamped = decoded["transforms"][0] if "transforms" in decoded else decoded
-            stamp = stamped["timestamp"] if "timestamp" in stamped else stamped["entities"][0]["timestamp"]
-            expected = stamp["sec"] * 1_000_000_000 + stamp["nsec"]
+        else:  # Foxglove messages carry the time as a protobuf Timestamp
+            foxglove_message = decoded["_message"]
+            stamped = foxglove_message.transforms[0] if channel.topic == "/tf" else foxglove_message.entities[0]
+            expected = stamp_ns(stamped.timestamp)
         assert message.log_time == message.publish_time == expected, channel.topic
     last_step = round(synthetic.step_time(STEPS - 1) * 1e9)
     with open(run_file, "rb") as stream:
@@ -118,49 +119,69 @@ EXPECTED_SCHEMAS = {
     "/tf": "foxglove.FrameTransforms",
     "/scene/vessels": "foxglove.SceneUpdate",
     "/scene/paths": "foxglove.SceneUpdate",
-    "/run/events": "foxglove.Log",
-    "/fleet/cooperation": "cosim.FleetRecord",
-    "/vessels/v1/record": "cosim.VesselRecord",
-    "/vessels/v2/record": "cosim.VesselRecord",
-    "/vessels/v3/record": "cosim.VesselRecord",
-    "/network/edge/v1/v2": "cosim.EdgeMessage",
-    "/network/edge/v2/v1": "cosim.EdgeMessage",
-    "/network/edge/v2/v3": "cosim.EdgeMessage",
-    "/network/edge/v3/v2": "cosim.EdgeMessage",
+    "/fleet/cooperation": "cosim/FleetRecord",
+    "/vessels/v1/record": "cosim/VesselRecord",
+    "/vessels/v2/record": "cosim/VesselRecord",
+    "/vessels/v3/record": "cosim/VesselRecord",
+    "/network/edge/v1/v2": "cosim/EdgeMessage",
+    "/network/edge/v2/v1": "cosim/EdgeMessage",
+    "/network/edge/v2/v3": "cosim/EdgeMessage",
+    "/network/edge/v3/v2": "cosim/EdgeMessage",
 }
 
 
-def test_channels_carry_valid_json_schemas_with_foxglove_names(run_file):
+def test_channels_carry_the_official_foxglove_schemas_and_flat_records(run_file):
+    """Foxglove's channels in protobuf with the SDK's schemas, the project's records as ros1
+    with a ros1msg schema; every message decodes by the schema in the file alone, and every Foxglove
+    message keeps the official schema's rules (a channel with no message is not in the file:
+    /run/events of a run without faults)."""
     with open(run_file, "rb") as stream:
         summary = make_reader(stream).get_summary()
     channels = {channel.topic: channel for channel in summary.channels.values()}
     assert {topic: summary.schemas[c.schema_id].name for topic, c in channels.items()} == EXPECTED_SCHEMAS
-    validators = {}
     for topic, channel in channels.items():
         schema = summary.schemas[channel.schema_id]
-        assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
-        document = json.loads(schema.data)
-        jsonschema.Draft202012Validator.check_schema(document)
-        validators[topic] = jsonschema.Draft202012Validator(document)
+        if topic.startswith(("/tf", "/scene/")):
+            assert (channel.message_encoding, schema.encoding) == ("protobuf", "protobuf"), topic
+        else:
+            assert (channel.message_encoding, schema.encoding) == ("ros1", "ros1msg"), topic
+    counts = dict.fromkeys(channels, 0)
+    for schema, channel, _, decoded in raw_messages(run_file):
+        counts[channel.topic] += 1
+        if schema.encoding == "protobuf":
+            assert log_messages.conformance_problems(decoded["_message"]) == [], channel.topic
+    assert counts["/tf"] == STEPS and counts["/scene/paths"] == counts["/scene/vessels"] == 1
 
-    validated = dict.fromkeys(channels, 0)
-    for _, channel, _, decoded in raw_messages(run_file):
-        if validated[channel.topic] < 5:  # a few of every channel
-            validators[channel.topic].validate(decoded)
-            validated[channel.topic] += 1
-    assert {topic for topic, count in validated.items() if count == 0} == {"/run/events"}
+
+def test_every_foxglove_message_of_a_paper_run_keeps_the_official_schema(tmp_path):
+    """A short run of the paper's scenario, as `cosim run` writes it: every foxglove.* message
+    decodes by the file's own protobuf descriptors with no field the schema lacks, and keeps
+    the schema's rules; the vessel records carry |z1| for the plots."""
+    from cosim.config.loading import load_scenario
+    from cosim.locations import CONFIGS
+    from cosim.run import run_scenario
+
+    path = tmp_path / "paper.mcap"
+    run_scenario(load_scenario(CONFIGS / "paper.yaml", ["time.duration=20"]), log_path=path, figures=False)
+    checked = {}
+    for schema, channel, _, decoded in raw_messages(path):
+        if schema.name.startswith("foxglove."):
+            assert schema.encoding == "protobuf" and channel.message_encoding == "protobuf"
+            assert log_messages.conformance_problems(decoded["_message"]) == [], channel.topic
+            checked[schema.name] = checked.get(schema.name, 0) + 1
+        elif channel.topic == "/vessels/v1/record":
+            assert decoded["z1_norm"] == pytest.approx(math.hypot(*decoded["z1"]), rel=1e-15)
+    assert checked == {"foxglove.SceneUpdate": 2, "foxglove.FrameTransforms": 201}
 
 
-def test_a_bad_record_fails_its_schema(run_file):
-    """The schemas say something: a record missing a field or with a short vector is invalid."""
-    with open(run_file, "rb") as stream:
-        summary = make_reader(stream).get_summary()
-    schema_id = next(c.schema_id for c in summary.channels.values() if c.topic == "/vessels/v1/record")
-    validator = jsonschema.Draft202012Validator(json.loads(summary.schemas[schema_id].data))
+def test_record_schemas_name_every_field_in_order(run_file):
+    """What Foxglove plots by: the ros1msg schema of a record is its fields in order, vectors as
+    fixed-length arrays, after the tick and the time."""
     record = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/vessels/v1/record")
-    assert validator.is_valid(record)
-    assert not validator.is_valid({**record, "tau": record["tau"][:2]})
-    assert not validator.is_valid({key: value for key, value in record.items() if key != "zeta"})
+    assert list(record) == ["tick", "t", *synthetic.VESSEL_FIELDS]
+    assert len(record["tau"]) == 3 and isinstance(record["zeta"], float)
+    edge = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/network/edge/v2/v3")
+    assert list(edge) == ["tick", "tick_sent", "t", "value"]
 
 
 def test_transforms_move_hulls_locked_to_each_vessel_frame(run_file):
@@ -170,32 +191,35 @@ def test_transforms_move_hulls_locked_to_each_vessel_frame(run_file):
     transforms, scenes = {}, []
     for _, channel, message, decoded in raw_messages(run_file):
         if channel.topic == "/tf" and message.log_time == log_time:
-            transforms.update({item["child_frame_id"]: item for item in decoded["transforms"]})
+            transforms.update({item.child_frame_id: item for item in decoded["_message"].transforms})
         if channel.topic == "/scene/vessels":
-            scenes.append(decoded)
+            scenes.append(decoded["_message"])
     assert len(transforms) == 3 and len(scenes) == 1  # hulls written once, moved by /tf
     for vessel_id, record in vessels.items():
         transform = transforms[f"vessel_{vessel_id}"]
-        assert transform["parent_frame_id"] == "world"
-        assert transform["translation"] == {"x": record["x"], "y": record["y"], "z": 0.0}
-        q = transform["rotation"]
-        assert math.isclose(math.hypot(q["z"], q["w"]), 1.0) and q["x"] == q["y"] == 0.0
+        assert transform.parent_frame_id == "world"
+        translation = transform.translation
+        assert (translation.x, translation.y, translation.z) == (record["x"], record["y"], 0.0)
+        q = transform.rotation
+        assert math.isclose(math.hypot(q.z, q.w), 1.0) and q.x == q.y == 0.0
         # the body x axis rotated by q points along the heading psi
-        bow = (q["w"] ** 2 - q["z"] ** 2, 2.0 * q["w"] * q["z"])
+        bow = (q.w**2 - q.z**2, 2.0 * q.w * q.z)
         assert bow == pytest.approx((math.cos(record["psi"]), math.sin(record["psi"])), abs=1e-12)
 
-    entities = {entity["id"]: entity for entity in scenes[0]["entities"]}
+    entities = {entity.id: entity for entity in scenes[0].entities}
     assert list(entities) == list(synthetic.VESSEL_IDS)
-    hull = entities["v2"]["lines"][0]
-    assert entities["v2"]["frame_id"] == "vessel_v2" and entities["v2"]["frame_locked"] is True
-    assert hull["type"] == 1 and len(hull["points"]) >= 3  # LINE_LOOP outline
-    assert hull["points"][0]["x"] > 0.0 and hull["points"][0]["y"] == 0.0  # bow along body x
-    assert entities["v2"]["texts"][0]["text"] == "v2"
+    hull = entities["v2"].lines[0]
+    assert entities["v2"].frame_id == "vessel_v2" and entities["v2"].frame_locked is True
+    assert hull.type == 1 and len(hull.points) >= 3  # LINE_LOOP outline
+    assert hull.points[0].x > 0.0 and hull.points[0].y == 0.0  # bow along body x
+    assert entities["v2"].texts[0].text == "v2"
 
-    paths = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/scene/paths")
-    for entity in paths["entities"]:
-        assert entity["frame_id"] == "world" and entity["lifetime"] == {"sec": 0, "nsec": 0}
-        assert entity["lines"][0]["type"] == 0  # LINE_STRIP
+    paths = next(decoded["_message"] for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/scene/paths")
+    for entity in paths.entities:
+        assert entity.frame_id == "world" and (entity.lifetime.seconds, entity.lifetime.nanos) == (0, 0)
+        assert entity.lines[0].type == 0  # LINE_STRIP
+        points = [(point.x, point.y) for point in entity.lines[0].points]
+        assert np.array_equal(bits(points), bits(synthetic.PATHS[entity.id]))
 
 
 def test_scenario_attachment_and_run_metadata_reproduce_the_run(run_file):
@@ -204,10 +228,9 @@ def test_scenario_attachment_and_run_metadata_reproduce_the_run(run_file):
         header = reader.get_header()
         attachments = list(reader.iter_attachments())
         metadata = {record.name: record.metadata for record in reader.iter_metadata()}
-    assert header.library == "cosim-fleet 0.1.0"
-    assert [(a.name, a.media_type, a.data.decode()) for a in attachments] == [
-        ("scenario.yaml", "application/yaml", synthetic.SCENARIO_YAML)
-    ]
+    assert header.library.startswith("foxglove-sdk-python/")  # the SDK names itself; the run metadata names us
+    assert [(a.name, a.media_type) for a in attachments] == [("scenario.yaml", "application/yaml"), ("paths.json", "application/json")]
+    assert attachments[0].data.decode() == synthetic.SCENARIO_YAML
     run = {"run_id": "synthetic-0001", "scenario_name": "synthetic", "seed": "42", "created_by": "cosim-fleet 0.1.0"}
     assert metadata["run"] == run
     log = load_run(run_file)
@@ -215,19 +238,17 @@ def test_scenario_attachment_and_run_metadata_reproduce_the_run(run_file):
     assert log.scenario_yaml == synthetic.SCENARIO_YAML
 
 
-def test_non_finite_values_are_valid_json_and_come_back_as_nan(tmp_path):
+def test_non_finite_values_are_native_doubles_and_come_back_as_nan(tmp_path):
+    """float64 holds NaN and infinities as they are (the schema allows any double); the
+    reader gives every non-finite value as NaN, as the run's in-memory history does."""
     path = tmp_path / "nan.mcap"
     t, vessels, fleet, edges = synthetic.step(0)
     vessels["v2"]["zeta"] = float("nan")
     vessels["v3"]["tau"] = np.array([1.0, float("inf"), -2.0])
     with RunLogWriter(**synthetic.writer_arguments(path)) as log:
         write_step(log, 0, t, vessels, fleet, edges)
-
-    def reject(constant):
-        raise AssertionError(f"non-standard JSON constant {constant}")
-
-    for _, _, message, _ in raw_messages(path):
-        json.loads(message.data, parse_constant=reject)
+    records = {channel.topic: decoded for _, channel, _, decoded in raw_messages(path) if "record" in channel.topic}
+    assert math.isnan(records["/vessels/v2/record"]["zeta"]) and records["/vessels/v3/record"]["tau"][1] == math.inf
     loaded = load_run(path)
     assert np.isnan(loaded.vessels["v2"]["zeta"][0])
     tau = loaded.vessels["v3"]["tau"][0]
@@ -388,7 +409,7 @@ def test_a_fault_is_recorded_before_close(tmp_path):
 
 
 class Unwritable:
-    """Not a number: JSON encoding fails on it."""
+    """Not a number: packing a record fails on it."""
 
 
 def test_a_step_that_fails_to_encode_writes_nothing_of_itself(tmp_path):
@@ -400,12 +421,13 @@ def test_a_step_that_fails_to_encode_writes_nothing_of_itself(tmp_path):
         t, *step = synthetic.step(1)
         vessels, fleet, edges, tick_sent = synthetic.packed_step(log, *step)
         vessels[-1] = Unwritable()  # v3's last field, encoded after v1's and v2's records
-        with pytest.raises(TypeError):
+        with pytest.raises(struct.error):
             log.write_packed_step(1, t, vessels, fleet, edges, tick_sent=tick_sent)
         write_step(log, 1, *synthetic.step(1))
     assert_steps_match(load_run(path), range(2))
     # tick 1 once: 3 vessel records, /tf, the fleet record and 4 edge messages
-    assert [message.sequence for _, _, message, _ in raw_messages(path)].count(1) == 3 + 1 + 1 + 4
+    tick_1 = round(synthetic.step_time(1) * 1e9)
+    assert [message.log_time for _, _, message, _ in raw_messages(path)].count(tick_1) == 3 + 1 + 1 + 4
 
 
 def test_unreadable_files_name_the_file(tmp_path):
@@ -436,33 +458,6 @@ def test_an_uncreatable_log_names_the_file(tmp_path):
     path = blocker / "run.mcap"
     with pytest.raises(CosimError, match="^" + re.escape(f"{path}: cannot create the run log (")):
         RunLogWriter(**synthetic.writer_arguments(path))
-
-
-def foxglove_parsable(schema: dict, where: str) -> None:
-    """What Foxglove's JSON Schema parser accepts: objects with `properties`, each property an
-    enum of number constants or exactly one type (no `$ref`, no type lists)."""
-    assert schema.get("type") == "object" and isinstance(schema.get("properties"), dict), where
-    for name, field in schema["properties"].items():
-        if "oneOf" in field:
-            assert all(isinstance(option.get("const"), int) for option in field["oneOf"]), f"{where}.{name}"
-            continue
-        assert field.get("type") in ("boolean", "string", "number", "integer", "object", "array"), f"{where}.{name}"
-        if field["type"] == "object":
-            foxglove_parsable(field, f"{where}.{name}")
-        if field["type"] == "array":
-            items = field["items"]
-            if items.get("type") == "object":
-                foxglove_parsable(items, f"{where}.{name}[]")
-            else:
-                assert items.get("type") in ("boolean", "string", "number", "integer"), f"{where}.{name}[]"
-
-
-def test_schemas_stay_within_what_foxglove_parses(run_file):
-    with open(run_file, "rb") as stream:
-        summary = make_reader(stream).get_summary()
-    for schema in summary.schemas.values():
-        assert b"$ref" not in schema.data
-        foxglove_parsable(json.loads(schema.data), schema.name)
 
 
 def test_a_file_cut_at_any_byte_gives_whole_steps_or_a_clear_error(tmp_path):
@@ -531,23 +526,20 @@ def raw_records(path: Path) -> list[tuple[str, int, int, int, bytes]]:
                 for _, channel, message in make_reader(stream).iter_messages(log_time_order=False)]
 
 
-def step_messages(head: dict, fields: dict[str, int], values: dict) -> bytes:
-    """A record's JSON as the log must hold it, spelt out: `head`, then every field in declared
-    order, a scalar as a number and a vector as a list, non-finite values as null."""
-    message = dict(head)
+def step_message(counters: tuple[int, ...], t: float, fields: dict[str, int], values: dict) -> bytes:
+    """A record as the log must hold it, spelt out: the int64 counters, the time, then every
+    field in declared order as little-endian float64, non-finite values as they are."""
+    flat = []
     for name, length in fields.items():
-        message[name] = float(values[name]) if length == 1 else [float(value) for value in values[name]]
-    return orjson.dumps(message)
-
-
-def reject_constant(constant):
-    raise AssertionError(f"non-standard JSON constant {constant}")
+        flat += [float(values[name])] if length == 1 else [float(value) for value in values[name]]
+    return struct.pack(f"<{len(counters)}q", *counters) + struct.pack(f"<{1 + len(flat)}d", t, *flat)
 
 
 def test_packed_steps_write_every_number_exactly(tmp_path):
-    """write_packed_step writes each step's messages in the fixed order, each record the JSON of
-    its fields (shortest round-trip numbers, null for non-finite ones), so every finite number of
-    every kind reads back bit for bit; the dict helper the other tests use writes the same bytes."""
+    """write_packed_step writes each step's messages in the fixed order, each record the flat binary
+    of its fields, so every number of every kind keeps its bits in the file, and every finite one
+    reads back bit for bit (the rest as NaN); the dict helper the other tests use writes the
+    same bytes."""
     rng = np.random.default_rng(2024)
     steps = [random_step(rng) for _ in range(300)]
     nan_step = synthetic.step(0)[1:]
@@ -576,28 +568,25 @@ def test_packed_steps_write_every_number_exactly(tmp_path):
     assert len(written) == per_step * len(steps)
     for tick, (vessels, fleet, edges) in enumerate(steps):
         t = synthetic.step_time(tick)
-        head = {"tick": tick, "t": t}
-        expected = [(f"/vessels/{v}/record", step_messages(head, synthetic.VESSEL_FIELDS, vessels[v])) for v in synthetic.VESSEL_IDS]
+        expected = [(f"/vessels/{v}/record", step_message((tick,), t, synthetic.VESSEL_FIELDS, vessels[v]))
+                    for v in synthetic.VESSEL_IDS]
         expected.append(("/tf", None))
-        expected.append(("/fleet/cooperation", step_messages(head, synthetic.FLEET_FIELDS, fleet)))
+        expected.append(("/fleet/cooperation", step_message((tick,), t, synthetic.FLEET_FIELDS, fleet)))
         expected += [
-            (f"/network/edge/{source}/{destination}", step_messages({**head, "tick_sent": tick - 1}, {"value": 1}, {"value": value}))
+            (f"/network/edge/{source}/{destination}", step_message((tick, tick - 1), t, {"value": 1}, {"value": value}))
             for (source, destination), value in zip(edge_order, edges)
         ]
         got = written[tick * per_step : (tick + 1) * per_step]
         log_time = round(t * 1e9)
-        assert [(topic, lt, pt, sequence) for topic, lt, pt, sequence, _ in got] == [
-            (topic, log_time, log_time, tick) for topic, _ in expected
-        ], tick
-        for (topic, data), (_, *_, actual) in zip(expected, got):
-            json.loads(actual, parse_constant=reject_constant)
+        assert [(topic, lt, pt) for topic, lt, pt, _, _ in got] == [(topic, log_time, log_time) for topic, _ in expected], tick
+        for (topic, data), (*_, actual) in zip(expected, got):
             if data is not None:
                 assert actual == data, (tick, topic)
 
     loaded = load_run(by_packed)
     assert np.isnan(loaded.fleet["V_c"][3]) and np.isnan(loaded.edges[("v1", "v2")]["value"][3])
     assert np.isnan(loaded.vessels["v1"]["psi"][3]) and np.isnan(loaded.vessels["v2"]["tau"][3, 1:]).all()
-    # Every finite number reads back exactly (the shortest round-trip text), the rest as NaN.
+    # Every finite number reads back exactly, the rest as NaN.
     for vessel_id in synthetic.VESSEL_IDS:
         for name in synthetic.VESSEL_FIELDS:
             written_values = np.array([vessels[vessel_id][name] for vessels, _, _ in steps], dtype=float)
@@ -631,19 +620,19 @@ def test_a_bad_packed_step_writes_nothing_of_itself(tmp_path):
     assert load_run(path).ticks.tolist() == [0]
 
 
-def test_a_diverged_heading_is_logged_with_no_rotation(tmp_path):
-    """An infinite psi (a run blowing up) still logs its step: the record says null, and /tf
-    carries no rotation for that vessel rather than failing the run's last steps."""
+def test_a_diverged_pose_is_logged_with_no_transform(tmp_path):
+    """An infinite psi (a run blowing up) still logs its step: the record holds it as it is,
+    and /tf leaves that vessel out (no number the schema could carry) rather than failing the
+    run's last steps; Foxglove keeps the hull where it last was."""
     path = tmp_path / "diverged.mcap"
     t, vessels, fleet, _ = synthetic.step(0)
     flat = packed(synthetic.VESSEL_FIELDS, [vessels[vessel_id] for vessel_id in synthetic.VESSEL_IDS])
     flat[list(synthetic.VESSEL_FIELDS).index("psi")] = float("inf")  # v1's heading
     with RunLogWriter(**synthetic.writer_arguments(path)) as log:
         log.write_packed_step(0, t, flat, packed(synthetic.FLEET_FIELDS, [fleet]), [1.0, 2.0, 3.0, 4.0])
-    tf = [json.loads(data) for topic, *_, data in raw_records(path) if topic == "/tf"]
-    rotations = [transform["rotation"] for transform in tf[0]["transforms"]]
-    assert rotations[0] == {"x": 0.0, "y": 0.0, "z": None, "w": None}
-    assert all(isinstance(rotation["w"], float) for rotation in rotations[1:])
+    tf = [decoded["_message"] for _, channel, _, decoded in raw_messages(path) if channel.topic == "/tf"]
+    assert [transform.child_frame_id for transform in tf[0].transforms] == ["vessel_v2", "vessel_v3"]
+    assert log_messages.conformance_problems(tf[0]) == []
     assert np.isnan(load_run(path).vessels["v1"]["psi"][0])
 
 

@@ -106,15 +106,13 @@ class CpfLaw:
         self.gains = gains
         self.model = model
         self.v_d = self.R * gains.v_L
-        # Plain floats for the per-component arithmetic of `_law`.
-        self._K1 = tuple(gains.K1.tolist())
-        self._K2 = tuple(gains.K2.tolist())
-        self._Sigma_xy = tuple(gains.Sigma[:2].tolist())
-        self._Gamma = tuple(gains.Gamma.tolist())
-        self._m = (model.m_u, model.m_v, model.I_r)
-        self._phi_k = (model.X_u, model.N_r)
-        self._d, self._b = gains.d, gains.b
-        self._e_over_R = gains.e / self.R
+        # Plain floats for the per-component arithmetic of `_law`, in one tuple: it is unpacked
+        # once per call, cheaper than an attribute per constant.
+        self._constants = (
+            *gains.K1.tolist(), model.m_u, model.m_v, model.I_r, self.v_d, *gains.Sigma[:2].tolist(),
+            *gains.Gamma.tolist(), self.R, gains.d, gains.b, gains.e / self.R,
+        )
+        self._force_constants = (*gains.K2.tolist(), model.X_u, model.N_r)
         self._path_at = path.evaluate_flat
 
     @staticmethod
@@ -179,9 +177,7 @@ class CpfLaw:
         Plain floats, one name per component: the law runs for every vessel at every RK4
         stage, and numpy's per-call overhead on 3-vectors would cost several times the arithmetic.
         """
-        K1u, K1v, K1r = self._K1
-        m_u, m_v, I_r = self._m
-        v_d = self.v_d
+        K1u, K1v, K1r, m_u, m_v, I_r, v_d, Su, Sv, G0, G1, G2, G3, R, d, b_gain, e_over_R = self._constants
         x, y, psi, u, v, r, cs, sn, uu, uv, ur, rr = held  # uu = |u|u, uv = u v, ur = u r, rr = |r|r
         xd, yd, psid, d1x, d1y, d1p, d2x, d2y, d2p = self._path_at(gamma)  # eta_d, eta_d', eta_d''
 
@@ -196,12 +192,10 @@ class CpfLaw:
         Mz2u, Mz2v, Mz2r = m_u * z2u, m_v * z2v, I_r * z2r
         # rho = J (z1 + K1 M z2); pi = Phi_u^T z2.
         w0, w1 = z1u + K1u * Mz2u, z1v + K1v * Mz2v
-        rho = (cs * w0 - sn * w1, sn * w0 + cs * w1, z1r + K1r * Mz2r)
-        pi = (uu * z2u, uv * z2v, ur * z2v, rr * z2r)
+        rho0, rho1 = cs * w0 - sn * w1, sn * w0 + cs * w1
+        pi0, pi1, pi2, pi3 = uu * z2u, uv * z2v, ur * z2v, rr * z2r
         # Adaptation (18a, 18b as rates of the estimates); Sigma's third entry is 0.
-        Su, Sv = self._Sigma_xy
-        na, nb = Su * rho[0], Sv * rho[1]  # nu_c_hat_dot
-        G0, G1, G2, G3 = self._Gamma
+        na, nb = Su * rho0, Sv * rho1  # nu_c_hat_dot
         # alpha^gamma = K1 J^T eta_d' + J^T eta_d'' v_d.
         ag_u = K1u * (cs * d1x + sn * d1y) + (cs * d2x + sn * d2y) * v_d
         ag_v = K1v * (-sn * d1x + cs * d1y) + (-sn * d2x + cs * d2y) * v_d
@@ -211,14 +205,14 @@ class CpfLaw:
         mu = -(d1x * Jz1_x + d1y * Jz1_y + d1p * z1r) - (ag_u * Mz2u + ag_v * Mz2v + ag_r * Mz2r)
 
         # Section 6, eq. 24: neighbours summed in the caller's order (deterministic).
-        xi = gamma / self.R
+        xi = gamma / R
         zeta = gamma_dot - v_d
         disagreement = 0.0
         for xi_j in neighbour_xi:
             disagreement += xi - xi_j
-        u_coop = -self._d * mu - self._b * zeta - self._e_over_R * disagreement
+        u_coop = -d * mu - b_gain * zeta - e_over_R * disagreement
         # c_dot = (gamma_dot, u, nu_c_hat_dot, phi_hat_dot = Gamma pi).
-        c_dot = [gamma_dot, u_coop, na, nb, G0 * pi[0], G1 * pi[1], G2 * pi[2], G3 * pi[3]]
+        c_dot = [gamma_dot, u_coop, na, nb, G0 * pi0, G1 * pi1, G2 * pi2, G3 * pi3]
         if phi_hat is None:
             return c_dot
 
@@ -227,8 +221,7 @@ class CpfLaw:
         sigma_v = -K1v * (v - r * z1u - sn * a + cs * b) + r * drift_u - (-sn * na + cs * nb)
         sigma_r = -K1r * r
         # tau = -z1 - K2 z2 + C nu_r - Phi_k phi_k - Phi_u phi_hat + M (sigma + alpha^gamma v_d).
-        K2u, K2v, K2r = self._K2
-        X_u, N_r = self._phi_k
+        K2u, K2v, K2r, X_u, N_r = self._force_constants
         ph0, ph1, ph2, ph3 = phi_hat
         tau = (
             -z1u - K2u * z2u - m_v * r * v - X_u * u - uu * ph0 + m_u * (sigma_u + ag_u * v_d),
@@ -237,7 +230,7 @@ class CpfLaw:
         )
         return CpfTerms(
             tau, c_dot, (z1u, z1v, z1r), (z2u, z2v, z2r), (alpha_u, alpha_v, alpha_r),
-            xi, zeta, mu, rho, pi, (xd, yd, psid),
+            xi, zeta, mu, (rho0, rho1, z1r + K1r * Mz2r), (pi0, pi1, pi2, pi3), (xd, yd, psid),
         )
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
 import numpy as np
@@ -21,6 +20,7 @@ from agents.cpf.model import PAPER_VESSEL, NominalModel
 from agents.cpf.settings import CpfVesselSettings, EvaluationTruth, NeighbourData
 from agents.errors import ControllerSettingsError
 from agents.graph import Edge, require_connected
+from cosim import figures
 from cosim.config.fields import (
     Diagonal3,
     NonNegativeNumber,
@@ -121,6 +121,20 @@ def evaluation_truth(scenario: Scenario, plant_parameters: Mapping[str, float] |
     return EvaluationTruth((scenario.current.u_c, scenario.current.v_c), phi_u)
 
 
+class EventSpec(StrictModel):
+    """Event-triggered sending (`neighbour_data: event`, docs/cpf-law.md, "Links"): a vessel
+    sends (xi, xi_dot) when its xi departs from what its neighbours extrapolate from its last
+    message by more than `threshold` (units of xi, m of the leader's path), and at the latest
+    `heartbeat` seconds (a multiple of time.step) after its last message."""
+
+    threshold: NonNegativeNumber = 0.01
+    heartbeat: PositiveNumber = 2.0
+
+    def heartbeat_ticks(self, step: float) -> int:
+        """The heartbeat in ticks of `step` s (`check_fleet` makes sure it is a whole number)."""
+        return round(self.heartbeat / step)
+
+
 class CpfSpec(ControllerSpec):
     type: Literal["cpf"] = "cpf"
     v_L: PositiveNumber = 0.4
@@ -129,13 +143,17 @@ class CpfSpec(ControllerSpec):
     initial_estimates: EstimateDraw = Field(default_factory=EstimateDraw)
     #: What the law uses for a neighbour's xi_j without a fresh message (docs/cpf-law.md,
     #: "Links"): hold the last one (carried by the own progress), or predict it from the
-    #: neighbour's xi_dot, sent along (2 floats a message). Left out of the resolved scenario
-    #: at its default, so that the scenarios (and case ids) from before the key stay as they were.
+    #: neighbour's xi_dot, sent along (2 floats a message), or predict it and send only when
+    #: the own xi departs from that prediction (event, settings in `event`). Left out of the
+    #: resolved scenario at its default, so that the scenarios (and case ids) from before the
+    #: key stay as they were; `event` likewise.
     neighbour_data: NeighbourData = Field(default="hold", exclude_if=lambda v: v == "hold")
+    event: EventSpec = Field(default_factory=EventSpec, exclude_if=lambda v: v == EventSpec())
 
     FLEET_WIDE: ClassVar[Mapping[str, str]] = {
         "v_L": "the leader's reference speed, the same for every vessel (their xi all follow it)",
         "neighbour_data": "what the fleet's messages carry, the same for every vessel",
+        "event": "when the fleet's vessels send, the same for every vessel",
     }
 
     def check_vessel_override(self, override: Mapping[str, Any]) -> None:
@@ -152,6 +170,13 @@ class CpfSpec(ControllerSpec):
                 )
 
     def check_fleet(self, scenario: Scenario) -> None:
+        step = scenario.time.step
+        ticks = self.event.heartbeat_ticks(step)
+        if ticks < 1 or abs(self.event.heartbeat / step - ticks) > 1e-9 * ticks:
+            raise located(
+                f"expected a positive multiple of time.step = {step:g} s, got {self.event.heartbeat:g} s",
+                ("controller", "event", "heartbeat"),
+            )
         count = len(scenario.vessels)
         for name in PER_VESSEL_GAINS:
             value = getattr(self.gains, name)
@@ -210,11 +235,16 @@ class CpfSpec(ControllerSpec):
             phi_hat0=phi_hat0,
             truth=truth,
             neighbour_data=self.neighbour_data,
+            event_threshold=self.event.threshold,
+            heartbeat_ticks=self.event.heartbeat_ticks(scenario.time.step),
         )
 
 
 def fleet(settings: Sequence[CpfVesselSettings], edges: Sequence[Edge]) -> CpfFleet:
     return CpfFleet(len(settings), edges, [s.d for s in settings], [s.e for s in settings])
+
+
+HISTORY_FIELDS = ("x", "y", "tau", "z1", "zeta", "nu_c_hat", "phi_hat")  # what metrics and figures read
 
 
 def metrics(log: RunLog, settings: Sequence[CpfVesselSettings] | None) -> dict[str, float]:
@@ -256,7 +286,7 @@ def metrics(log: RunLog, settings: Sequence[CpfVesselSettings] | None) -> dict[s
         if all(f"{v}.{name}" in result for v in ids):
             result[f"{name}_max"] = max(result[f"{v}.{name}"] for v in ids)
     result["time_to_converge"] = time_to_converge(t, within)
-    result |= link_measures(log)
+    result |= link_measures(log, settings[0].message_size if settings else None)
     return result
 
 
@@ -264,8 +294,11 @@ BATCH_METRICS = {
     "z1_final_max": "max |z1| at the end (m)",
     "z1_peak_max": "max |z1| peak (m)",
     "theta_final": "|theta| at the end",
+    "theta_peak": "|theta| peak",
     "time_to_converge": "time to converge (s)",
     "current_error_max": "max current estimate error (m/s)",
+    "link_sent_rate": "messages sent per second per edge",
+    "link_delivered_rate": "messages delivered per second per edge",
 }
 
 
@@ -292,15 +325,12 @@ def summary(log: RunLog, values: Mapping[str, float]) -> SummaryTable:
     )
 
 
-def figures(log: RunLog, stem: Path) -> list[Path]:
-    """The paper's Fig. 2 (trajectories) and Fig. 3 (cooperation, speed and path errors)."""
-    from cosim.plots import plot_cpf_errors, plot_trajectories  # lazy: matplotlib is 0.3 s of start-up
-
-    return [
-        plot_trajectories(log, stem.parent / f"{stem.name}-trajectories.png"),
-        plot_cpf_errors(log, stem.parent / f"{stem.name}-errors.png"),
-    ]
+FIGURES = (figures.trajectories, figures.cpf_errors)  # the paper's Fig. 2 and Fig. 3
 
 
 def path_speed(settings: CpfVesselSettings) -> float:
     return settings.v_d
+
+
+def skips_messages(settings: CpfVesselSettings) -> bool:
+    return settings.neighbour_data == "event"

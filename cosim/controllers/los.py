@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -18,6 +17,7 @@ import numpy as np
 from agents.graph import Edge
 from agents.los.fleet import LosFleet
 from agents.los.law import LosController, LosSettings
+from cosim import figures
 from cosim.config.fields import NonNegativeNumber, PositiveNumber
 from cosim.controllers.measures import effort, run_extent, time_to_converge
 from cosim.controllers.spec import ControllerSpec, SummaryTable
@@ -65,6 +65,9 @@ def message_size(settings: LosSettings) -> int:
 
 def path_speed(settings: LosSettings) -> float:
     return settings.u_d
+
+
+HISTORY_FIELDS = ("x", "y", "tau", "e_cross", "u_err")  # what metrics and figures read
 
 
 def metrics(log: RunLog, settings: Sequence[LosSettings] | None) -> dict[str, float]:
@@ -120,11 +123,4 @@ def summary(log: RunLog, values: Mapping[str, float]) -> SummaryTable:
     )
 
 
-def figures(log: RunLog, stem: Path) -> list[Path]:
-    """Trajectories, and the cross-track errors beside the formation spread."""
-    from cosim.plots import plot_los_errors, plot_trajectories  # lazy: matplotlib is 0.3 s of start-up
-
-    return [
-        plot_trajectories(log, stem.parent / f"{stem.name}-trajectories.png"),
-        plot_los_errors(log, stem.parent / f"{stem.name}-errors.png"),
-    ]
+FIGURES = (figures.trajectories, figures.los_errors)  # trajectories; errors and spread

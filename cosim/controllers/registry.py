@@ -43,10 +43,17 @@ class ControllerType:
     #: fleet-wide metric -> axis label, for the plots that compare the cases of a batch
     batch_metrics: Mapping[str, str]
     summary: Callable[[RunLog, Mapping[str, float]], SummaryTable]
-    #: a run's log and a file stem -> the figures written
-    figures: Callable[[RunLog, Path], list[Path]]
+    #: the run's figures, each a function of a run's log and a file stem that draws one beside
+    #: the stem and returns its path (one at a time: `cosim run` draws them side by side)
+    figures: tuple[Callable[[RunLog, Path], Path], ...]
+    #: the vessel fields `metrics`, `summary` and `figures` read: all a run keeps of its
+    #: vessels' records in memory (`cosim.history`)
+    history_fields: tuple[str, ...]
     #: a vessel's settings -> how far along its path it may travel per second (for drawing)
     path_speed: Callable[[Any], float]
+    #: a vessel's settings -> whether its law may send nothing at a tick (event-triggered
+    #: sending): the run then needs link models, ideal ones if the scenario has none, for the ages
+    skips_messages: Callable[[Any], bool] = lambda settings: False
 
     @property
     def name(self) -> str:
@@ -56,12 +63,13 @@ class ControllerType:
 CPF = ControllerType(
     spec=cpf.CpfSpec, build=build_cpf_controller, record_fields=CPF_RECORD_FIELDS,
     message_size=cpf_message_size, fleet=cpf.fleet, metrics=cpf.metrics, batch_metrics=cpf.BATCH_METRICS,
-    summary=cpf.summary, figures=cpf.figures, path_speed=cpf.path_speed,
+    summary=cpf.summary, figures=cpf.FIGURES, history_fields=cpf.HISTORY_FIELDS, path_speed=cpf.path_speed,
+    skips_messages=cpf.skips_messages,
 )
 LOS = ControllerType(
     spec=los.LosSpec, build=build_los, record_fields=LOS_RECORD_FIELDS,
     message_size=los.message_size, fleet=los.fleet, metrics=los.metrics, batch_metrics=los.BATCH_METRICS,
-    summary=los.summary, figures=los.figures, path_speed=los.path_speed,
+    summary=los.summary, figures=los.FIGURES, history_fields=los.HISTORY_FIELDS, path_speed=los.path_speed,
 )
 CONTROLLER_TYPES: dict[str, ControllerType] = {entry.name: entry for entry in (CPF, LOS)}
 DEFAULT_CONTROLLER = CPF.name

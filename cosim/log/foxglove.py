@@ -1,4 +1,5 @@
-"""Messages in Foxglove's well-known shapes (JSON encoding), so the Foxglove app draws the fleet.
+"""Foxglove's well-known messages of a run, built from the SDK's typed classes (`foxglove.messages`),
+so each one conforms to the official schema by construction (the SDK encodes them as protobuf).
 
 Frames: `world` is the inertial frame with z up; vessel `i` has frame `vessel_<i>`, rotated
 about z by its heading `psi`, so body x points along the bow. The hull outline and label live
@@ -9,11 +10,27 @@ in `/scene/vessels` (locked to the vessel frames, so written once), the desired 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
-
-Message = dict[str, Any]
+from foxglove.messages import (
+    Color,
+    Duration,
+    FrameTransform,
+    FrameTransforms,
+    LinePrimitive,
+    LinePrimitiveLineType,
+    Log,
+    LogLevel,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    TextPrimitive,
+    Timestamp,
+    Vector3,
+)
 
 # The first colours of matplotlib's default cycle ("tab10"), so the Foxglove scene and the
 # figures of cosim.plots colour each vessel alike.
@@ -22,113 +39,114 @@ _PALETTE_HEX = ("1f77b4", "ff7f0e", "2ca02c", "d62728", "9467bd", "8c564b", "e37
 # A small boat's outline in its body frame [m] (bow at +x); the paper's vessels weigh ~420 kg.
 HULL_LENGTH = 4.0
 HULL_BEAM = 1.6
-_HULL_OUTLINE = (
+HULL_OUTLINE = (
     (0.5 * HULL_LENGTH, 0.0),
     (0.15 * HULL_LENGTH, 0.5 * HULL_BEAM),
     (-0.5 * HULL_LENGTH, 0.5 * HULL_BEAM),
     (-0.5 * HULL_LENGTH, -0.5 * HULL_BEAM),
     (0.15 * HULL_LENGTH, -0.5 * HULL_BEAM),
 )
-_HULL_POINTS = [{"x": px, "y": py, "z": 0.0} for px, py in _HULL_OUTLINE]
 _LABEL_HEIGHT = 2.0  # m above the water, so the label does not hide the hull
-
-LINE_STRIP = 0
-LINE_LOOP = 1
-LOG_ERROR = 4
-FOREVER = {"sec": 0, "nsec": 0}
-_IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
-_ORIGIN_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": _IDENTITY}
+FOREVER = Duration(sec=0, nsec=0)  # a lifetime of zero keeps an entity until it is replaced
 
 
-def vessel_color(index: int) -> Message:
+def _origin() -> Pose:
+    return Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+
+
+def vessel_rgb(index: int) -> tuple[float, float, float]:
     hex_rgb = _PALETTE_HEX[index % len(_PALETTE_HEX)]
     r, g, b = (int(hex_rgb[k : k + 2], 16) / 255.0 for k in (0, 2, 4))
-    return {"r": r, "g": g, "b": b, "a": 1.0}
+    return r, g, b
 
 
-def stamp(log_time_ns: int) -> Message:
+def stamp(log_time_ns: int) -> Timestamp:
     """Foxglove time {sec, nsec} of a log time in integer nanoseconds."""
     sec, nsec = divmod(log_time_ns, 1_000_000_000)
-    return {"sec": sec, "nsec": nsec}
+    return Timestamp(sec=sec, nsec=nsec)
 
 
-def heading_quaternion(psi: float) -> Message:
-    """Rotation about z by psi, as the unit quaternion (x, y, z, w)."""
-    half = 0.5 * psi
-    if not math.isfinite(half):  # a diverged run: no rotation to draw (written as null)
-        return {"x": 0.0, "y": 0.0, "z": math.nan, "w": math.nan}
-    return {"x": 0.0, "y": 0.0, "z": math.sin(half), "w": math.cos(half)}
+def frame_transforms(timestamp: Timestamp, parent: str, poses: Sequence[tuple[str, float, float, float]]) -> FrameTransforms:
+    """Every vessel's frame of one step, (child frame, x, y, psi) each, rotated about z by psi.
+
+    A pose that is not finite (a diverged run) has nothing to draw and no number the schema
+    could carry: it is left out, and Foxglove keeps showing that vessel where it last was.
+    """
+    transforms = []
+    for child, x, y, psi in poses:
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(psi)):
+            continue
+        half = 0.5 * psi
+        transforms.append(
+            FrameTransform(
+                timestamp=timestamp,
+                parent_frame_id=parent,
+                child_frame_id=child,
+                translation=Vector3(x=x, y=y, z=0.0),
+                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
+            )
+        )
+    return FrameTransforms(transforms=transforms)
 
 
-def frame_transform(timestamp: Message, parent: str, child: str, x: float, y: float, psi: float) -> Message:
-    return {
-        "timestamp": timestamp,
-        "parent_frame_id": parent,
-        "child_frame_id": child,
-        "translation": {"x": x, "y": y, "z": 0.0},
-        "rotation": heading_quaternion(psi),
-    }
-
-
-def vessel_entity(timestamp: Message, vessel_frame: str, vessel_id: str, color: Message) -> Message:
+def vessel_entity(timestamp: Timestamp, vessel_frame: str, vessel_id: str, rgb: tuple[float, float, float]) -> SceneEntity:
     """The hull outline and id label, drawn in the vessel's own frame and locked to it.
 
     Written once: Foxglove moves it with the vessel's `/tf` transform, so no step repeats it.
     """
-    return {
-        "timestamp": timestamp,
-        "frame_id": vessel_frame,
-        "id": vessel_id,
-        "lifetime": FOREVER,
-        "frame_locked": True,
-        "lines": [
-            {
-                "type": LINE_LOOP,
-                "pose": _ORIGIN_POSE,
-                "thickness": 0.15,
-                "scale_invariant": False,
-                "points": _HULL_POINTS,
-                "color": color,
-            }
+    return SceneEntity(
+        timestamp=timestamp,
+        frame_id=vessel_frame,
+        id=vessel_id,
+        lifetime=FOREVER,
+        frame_locked=True,
+        lines=[
+            LinePrimitive(
+                type=LinePrimitiveLineType.LineLoop,
+                pose=_origin(),
+                thickness=0.15,
+                scale_invariant=False,
+                points=[Point3(x=px, y=py, z=0.0) for px, py in HULL_OUTLINE],
+                color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0),
+            )
         ],
-        "texts": [
-            {
-                "pose": {"position": {"x": 0.0, "y": 0.0, "z": _LABEL_HEIGHT}, "orientation": _IDENTITY},
-                "billboard": True,
-                "font_size": 14.0,
-                "scale_invariant": True,
-                "color": color,
-                "text": vessel_id,
-            }
+        texts=[
+            TextPrimitive(
+                pose=Pose(position=Vector3(x=0.0, y=0.0, z=_LABEL_HEIGHT), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+                billboard=True,
+                font_size=14.0,
+                scale_invariant=True,
+                color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0),
+                text=vessel_id,
+            )
         ],
-    }
+    )
 
 
-def path_entity(timestamp: Message, frame: str, vessel_id: str, color: Message, points: np.ndarray) -> Message:
+def path_entity(timestamp: Timestamp, frame: str, vessel_id: str, rgb: tuple[float, float, float], points: np.ndarray) -> SceneEntity:
     """A vessel's desired path as a line strip that stays for the whole run (lifetime 0)."""
-    return {
-        "timestamp": timestamp,
-        "frame_id": frame,
-        "id": vessel_id,
-        "lifetime": FOREVER,
-        "frame_locked": False,
-        "lines": [
-            {
-                "type": LINE_STRIP,
-                "pose": _ORIGIN_POSE,
-                "thickness": 2.0,
-                "scale_invariant": True,
-                "points": [{"x": px, "y": py, "z": 0.0} for px, py in points.tolist()],
-                "color": {**color, "a": 0.6},
-            }
+    return SceneEntity(
+        timestamp=timestamp,
+        frame_id=frame,
+        id=vessel_id,
+        lifetime=FOREVER,
+        frame_locked=False,
+        lines=[
+            LinePrimitive(
+                type=LinePrimitiveLineType.LineStrip,
+                pose=_origin(),
+                thickness=2.0,
+                scale_invariant=True,
+                points=[Point3(x=px, y=py, z=0.0) for px, py in points.tolist()],
+                color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=0.6),
+            )
         ],
-        "texts": [],
-    }
+    )
 
 
-def scene_update(entities: list[Message]) -> Message:
-    return {"deletions": [], "entities": entities}
+def scene_update(entities: list[SceneEntity]) -> SceneUpdate:
+    return SceneUpdate(deletions=[], entities=entities)
 
 
-def log_entry(timestamp: Message, level: int, message: str, name: str) -> Message:
-    return {"timestamp": timestamp, "level": level, "message": message, "name": name, "file": "", "line": 0}
+def error_entry(timestamp: Timestamp, message: str, name: str) -> Log:
+    return Log(timestamp=timestamp, level=LogLevel.Error, message=message, name=name, file="", line=0)

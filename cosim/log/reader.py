@@ -3,16 +3,20 @@
 A finished file is read through its summary (the indexed reader). A killed file has no footer:
 it is read by a linear scan that stops at the first torn record, and only whole steps are kept
 (a step counts when every vessel's record and the fleet record of its tick are present).
-Values come back bit-identical to what was written (JSON float repr round-trips float64);
-a value logged as null (non-finite) comes back as NaN.
+The records are flat little-endian binary (`cosim.log.schemas`): each channel's messages are read as one numpy
+array, and every finite value comes back bit-identical to what was written; a non-finite one
+(NaN or an infinity of a diverged run) comes back as NaN, as the run's in-memory history has it.
+Only the project's channels are read (records, fleet, edges, events); the Foxglove scene and a
+paced run's `/run/realtime` are for the viewer.
 """
 
 from __future__ import annotations
 
 import json
 import struct
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from functools import reduce
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -25,7 +29,7 @@ from mcap.records import Attachment, Channel, Footer, Message, Metadata
 from mcap.stream_reader import StreamReader
 
 from cosim.errors import CosimError
-from cosim.log import topics
+from cosim.log import schemas, topics
 
 _MAGIC = b"\x89MCAP0\r\n"
 # What a torn tail of a killed file can raise while being parsed or decompressed
@@ -62,17 +66,19 @@ class _Layout:
     fleet_fields: dict[str, int]
     edge_payload_length: int
     edge_fields: dict[str, int]
+    norm_fields: list[str]
 
 
 class _Collector:
-    """Gathers decoded records from either reading path, keyed by topic and tick."""
+    """Gathers the raw messages from either reading path, by topic, in file order."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.run: dict[str, str] | None = None
         self.layout_metadata: dict[str, str] | None = None
         self.scenario_yaml: str | None = None
-        self.by_topic: dict[str, list[dict[str, Any]]] = {}
+        self.paths_json: bytes | None = None
+        self.by_topic: dict[str, list[bytes]] = {}
 
     def metadata(self, record: Metadata) -> None:
         if record.name == topics.RUN_METADATA:
@@ -83,18 +89,18 @@ class _Collector:
     def attachment(self, record: Attachment) -> None:
         if record.name == topics.SCENARIO_ATTACHMENT:
             self.scenario_yaml = record.data.decode()
+        elif record.name == topics.PATHS_ATTACHMENT:
+            self.paths_json = record.data
 
     def message(self, topic: str, record: Message) -> None:
-        try:
-            decoded = orjson.loads(record.data)
-        except orjson.JSONDecodeError as error:
-            raise CosimError(f"{self.path}: unreadable message on {topic} at log time {record.log_time} ns") from error
-        self.by_topic.setdefault(topic, []).append(decoded)
+        self.by_topic.setdefault(topic, []).append(record.data)
 
 
 def _is_wanted(topic: str) -> bool:
-    """Everything but the Foxglove-only channels, which repeat what the records hold."""
-    return topic not in (topics.TF_TOPIC, topics.SCENE_VESSELS_TOPIC)
+    """The project's own channels; the Foxglove scene repeats what the records hold."""
+    return (
+        topic.startswith(("/vessels/", "/network/edge/")) or topic in (topics.FLEET_TOPIC, topics.EVENTS_TOPIC)
+    )
 
 
 def _read_indexed(stream: BinaryIO, collector: _Collector) -> bool:
@@ -147,6 +153,11 @@ def _layout(collector: _Collector) -> _Layout:
     if collector.run is None or collector.layout_metadata is None:
         raise CosimError(f"{collector.path}: MCAP file without cosim 'run' and 'layout' metadata, not a run log")
     raw = collector.layout_metadata
+    version = raw.get("format_version")
+    if version != topics.FORMAT_VERSION:
+        raise CosimError(
+            f"{collector.path}: run log format {version}, this version of cosim-fleet reads format {topics.FORMAT_VERSION}"
+        )
     try:
         return _Layout(
             vessel_ids=list(json.loads(raw["vessel_ids"])),
@@ -155,70 +166,116 @@ def _layout(collector: _Collector) -> _Layout:
             fleet_fields=dict(json.loads(raw["fleet_fields"])),
             edge_payload_length=int(raw["edge_payload_length"]),
             edge_fields=dict(json.loads(raw.get("edge_fields", "{}"))),
+            norm_fields=list(json.loads(raw.get("norm_fields", "[]"))),
         )
     except (KeyError, ValueError, TypeError) as error:
         raise CosimError(f"{collector.path}: malformed 'layout' metadata ({error})") from error
 
 
-def _column(records: Iterable[dict[str, Any]], name: str, length: int) -> np.ndarray:
-    values = [record[name] for record in records]
-    if not values:
-        return np.empty((0,) if length == 1 else (0, length), dtype=np.float64)
-    return np.array(values, dtype=np.float64)
+def _decode(path: Path, topic: str, messages: list[bytes], layout: schemas.RecordLayout) -> np.ndarray:
+    """A channel's messages as one structured array, checked to be whole records of `layout`."""
+    dtype = layout.dtype
+    if any(size != dtype.itemsize for size in map(len, messages)):
+        raise CosimError(f"{path}: unreadable message on {topic} (expected {dtype.itemsize}-byte {layout.name} records)")
+    return np.frombuffer(b"".join(messages), dtype=dtype)
 
 
-def _by_tick(messages: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
-    return {message["tick"]: message for message in messages}
+def _at(rows: np.ndarray, ticks: np.ndarray) -> np.ndarray:
+    """The rows of `ticks` (each present once), in that order."""
+    order = np.argsort(rows["tick"], kind="stable")
+    return rows[order[np.searchsorted(rows["tick"][order], ticks)]]
+
+
+def _values(rows: np.ndarray, name: str) -> np.ndarray:
+    """A field as a float64 array of its own, every non-finite value as NaN."""
+    values = np.array(rows[name], dtype=np.float64)
+    values[~np.isfinite(values)] = np.nan
+    return values
+
+
+def _log_message(data: bytes) -> str:
+    """The `message` (field 3) of a protobuf foxglove.Log: the top-level fields walked by their
+    wire types (varint, 64-bit, length-delimited, 32-bit)."""
+    position, text = 0, ""
+    while position < len(data):
+        key, position = _varint(data, position)
+        kind = key & 7
+        if kind == 0:
+            _, position = _varint(data, position)
+        elif kind == 1:
+            position += 8
+        elif kind == 5:
+            position += 4
+        elif kind == 2:
+            length, position = _varint(data, position)
+            if key >> 3 == 3:
+                text = data[position : position + length].decode()
+            position += length
+        else:
+            raise ValueError(f"protobuf wire type {kind}")
+    return text
+
+
+def _varint(data: bytes, position: int) -> tuple[int, int]:
+    value, shift = 0, 0
+    while True:
+        byte = data[position]
+        value |= (byte & 0x7F) << shift
+        position += 1
+        if byte < 0x80:
+            return value, position
+        shift += 7
 
 
 def _assemble(collector: _Collector, complete: bool) -> RunLog:
     layout = _layout(collector)
-    vessel_steps = {
-        vessel_id: _by_tick(collector.by_topic.get(topics.vessel_record_topic(vessel_id), []))
+    path, by_topic = collector.path, collector.by_topic
+    vessel_layout = schemas.vessel_record(layout.vessel_fields, layout.norm_fields)
+    vessel_rows = {
+        vessel_id: _decode(path, topic, by_topic.get(topic, []), vessel_layout)
         for vessel_id in layout.vessel_ids
+        for topic in [topics.vessel_record_topic(vessel_id)]
     }
-    fleet_steps = _by_tick(collector.by_topic.get(topics.FLEET_TOPIC, []))
-    whole = set(fleet_steps).intersection(*(steps.keys() for steps in vessel_steps.values()))
-    ticks = sorted(whole)
+    fleet_rows = _decode(path, topics.FLEET_TOPIC, by_topic.get(topics.FLEET_TOPIC, []), schemas.fleet_record(layout.fleet_fields))
+    ticks = reduce(np.intersect1d, [rows["tick"] for rows in vessel_rows.values()], fleet_rows["tick"])
 
-    fleet_records = [fleet_steps[tick] for tick in ticks]
-    vessels = {
-        vessel_id: {
-            name: _column((steps[tick] for tick in ticks), name, length)
-            for name, length in layout.vessel_fields.items()
-        }
-        for vessel_id, steps in vessel_steps.items()
-    }
-    fleet = {name: _column(fleet_records, name, length) for name, length in layout.fleet_fields.items()}
+    vessels = {}
+    for vessel_id, rows in vessel_rows.items():
+        kept = _at(rows, ticks)
+        vessels[vessel_id] = {name: _values(kept, name) for name in layout.vessel_fields}
+    fleet_kept = _at(fleet_rows, ticks)
+    fleet = {name: _values(fleet_kept, name) for name in layout.fleet_fields}
 
+    edge_layout = schemas.edge_message(layout.edge_payload_length, layout.edge_fields)
     edges = {}
     for edge in layout.edges:
-        delivered = [m for m in collector.by_topic.get(topics.edge_topic(*edge), []) if m["tick"] in whole]
+        topic = topics.edge_topic(*edge)
+        rows = _decode(path, topic, by_topic.get(topic, []), edge_layout)
+        rows = rows[np.isin(rows["tick"], ticks)]
+        rows = rows[np.argsort(rows["tick"], kind="stable")]
         edges[edge] = {
-            "tick": np.array([m["tick"] for m in delivered], dtype=np.int64),
-            "t": _column(delivered, "t", 1),
-            "tick_sent": np.array([m["tick_sent"] for m in delivered], dtype=np.int64),
-            "value": _column(delivered, "value", layout.edge_payload_length),
-        } | {name: _column(delivered, name, length) for name, length in layout.edge_fields.items()}
+            "tick": np.array(rows["tick"], dtype=np.int64),
+            "t": _values(rows, "t"),
+            "tick_sent": np.array(rows["tick_sent"], dtype=np.int64),
+        } | {name: _values(rows, name) for name in edge_layout.fields}
 
-    paths = {}
-    for update in collector.by_topic.get(topics.SCENE_PATHS_TOPIC, []):
-        for entity in update["entities"]:
-            points = entity["lines"][0]["points"]
-            paths[entity["id"]] = np.array([(point["x"], point["y"]) for point in points], dtype=np.float64)
-
+    try:
+        drawn = orjson.loads(collector.paths_json) if collector.paths_json is not None else {}
+        faults = [_log_message(data) for data in by_topic.get(topics.EVENTS_TOPIC, [])]
+    except (orjson.JSONDecodeError, ValueError, IndexError) as error:
+        raise CosimError(f"{path}: unreadable paths or events ({error})") from error
     return RunLog(
-        path=collector.path,
+        path=path,
         run=collector.run or {},
         scenario_yaml=collector.scenario_yaml or "",
         ticks=np.array(ticks, dtype=np.int64),
-        t=_column(fleet_records, "t", 1),
+        t=_values(fleet_kept, "t"),
         vessels=vessels,
         fleet=fleet,
         edges=edges,
-        paths=paths,
+        paths={vessel_id: np.array(points, dtype=np.float64).reshape(-1, 2) for vessel_id, points in drawn.items()},
         complete=complete,
-        faults=[entry["message"] for entry in collector.by_topic.get(topics.EVENTS_TOPIC, [])],
+        faults=faults,
     )
 
 

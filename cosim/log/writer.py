@@ -1,18 +1,25 @@
 """Write one run to one MCAP file: the scenario, every vessel's record per step, the network's
 traffic, and Foxglove channels that show the fleet moving.
 
+Written by the Foxglove SDK's native MCAP writer, in a `foxglove.Context` of the writer's own
+(never the global one, so runs in one process never share a channel): the Foxglove channels
+with the SDK's typed messages (protobuf, the official schemas), the project's records as flat
+binary with ROS 1 schemas (`cosim.log.schemas`). With a `LiveView` every message also goes to its server.
+
 Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks end only
-where a step ends, and every `flush_every` steps the chunk is finished and handed to the OS, so
-a killed run leaves a file whose linear scan recovers every step up to the last flush.
-`finish_on_signals` turns SIGTERM/SIGINT into a clean close (summary and footer written).
+where a step ends (no size limit), and every `flush_every` steps the chunk is finished and
+handed to the OS, so a killed run leaves a file whose linear scan recovers every step up to the
+last flush. `finish_on_signals` turns SIGTERM/SIGINT into a clean close (summary and footer
+written).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import signal
 import threading
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from itertools import accumulate
@@ -20,68 +27,36 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import Any
 
+import foxglove as sdk
 import numpy as np
 import orjson
-from mcap.writer import CompressionType, Writer
+from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from cosim import __version__
 from cosim.errors import CosimError
 from cosim.log import foxglove, schemas, topics
+from cosim.log.live import LiveView
 
 LIBRARY = f"cosim-fleet {__version__}"
-JSON = "json"
-JSONSCHEMA = "jsonschema"
 
 _POSE_FIELDS = ("x", "y", "psi")
 _RESERVED_FIELDS = ("tick", "t")
 _STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
-# Larger than any chunk can grow: the mcap writer must never cut a chunk in the middle of a
-# step, chunks end only in `_flush`.
-_UNBOUNDED_CHUNK = 2**62
-# Chunks hold one or a few steps (a few kB of JSON each): lz4 halves them and is the cheapest
-# per chunk (zstd shrinks them a little more but costs ~20 % more write time per step).
-_COMPRESSION = CompressionType.LZ4
-
-def _to_json(message: Mapping[str, Any]) -> bytes:
-    """Compact JSON (orjson: every step's messages pass here, ten times faster than json).
-
-    Floats are written with the shortest digits that round-trip float64 exactly. JSON has no
-    NaN or infinity (and Foxglove's parser rejects them): a non-finite value is written as
-    null, and the reader turns null back into NaN.
-    """
-    return orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY)
+# Chunks hold one or a few steps (a few kB each): lz4 is the cheapest per chunk (zstd shrinks
+# them a little more for more write time per step). No chunk size: chunks end only in `_flush`,
+# never in the middle of a step.
+_OPTIONS = {"compression": MCAPCompression.Lz4, "chunk_size": None, "profile": ""}
 
 
-Place = tuple[str, int, int]  # (field, start, stop) in a flat record; stop 0 marks a scalar
-
-
-def _places(fields: Mapping[str, int]) -> list[Place]:
-    return [
-        (name, start, 0 if length == 1 else start + length)
-        for (name, length), start in zip(fields.items(), accumulate(fields.values(), initial=0))
-    ]
-
-
-def _message(head: dict[str, Any], places: Sequence[Place], flat: Sequence[float], offset: int) -> dict[str, Any]:
-    """`head` followed by a record's fields, read from `flat` at `offset`."""
-    message = dict(head)
-    for name, start, stop in places:
-        message[name] = flat[offset + start] if stop == 0 else flat[offset + start : offset + stop]
-    return message
+def _offsets(fields: Mapping[str, int]) -> dict[str, int]:
+    return dict(zip(fields, accumulate(fields.values(), initial=0)))
 
 
 def _stop_exception(signum: int) -> BaseException:
     if signum == signal.SIGINT:
         return KeyboardInterrupt()
     return SystemExit(128 + signum)
-
-
-@dataclass(frozen=True)
-class _VesselChannels:
-    vessel_id: str
-    frame: str
-    color: dict[str, float]
-    record_channel: int
 
 
 def _check_fields(owner: str, fields: Mapping[str, int]) -> dict[str, int]:
@@ -91,6 +66,37 @@ def _check_fields(owner: str, fields: Mapping[str, int]) -> dict[str, int]:
         if not isinstance(length, int) or length < 1:
             raise ValueError(f"{owner}: field {name!r} has length {length!r}, expected an integer >= 1")
     return dict(fields)
+
+
+@dataclass(frozen=True)
+class _StepChannels:
+    """The channels a step is logged on, in one context (the file's or the live server's)."""
+
+    records: list[Any]
+    tf: Any
+    fleet: Any
+    edges: list[Any]
+
+    def log(self, log_time: int, records: list[bytes], transforms: Any, fleet: bytes, edges: list[bytes]) -> None:
+        for channel, record in zip(self.records, records):
+            channel.log(record, log_time=log_time)
+        self.tf.log(transforms, log_time=log_time)
+        self.fleet.log(fleet, log_time=log_time)
+        for channel, message in zip(self.edges, edges):
+            channel.log(message, log_time=log_time)
+
+
+class _Both:
+    """One channel of the file and its twin on the live server, logged together."""
+
+    __slots__ = ("file", "live")
+
+    def __init__(self, file: Any, live: Any) -> None:
+        self.file, self.live = file, live
+
+    def log(self, message: Any, *, log_time: int) -> None:
+        self.file.log(message, log_time=log_time)
+        self.live.log(message, log_time=log_time)
 
 
 class RunLogWriter:
@@ -114,18 +120,73 @@ class RunLogWriter:
         flush_every: int = 1,
         edge_sources: Mapping[tuple[str, str], str] | None = None,
         edge_fields: Mapping[str, int] | None = None,
+        norm_fields: Sequence[str] = (),
+        live: LiveView | None = None,
     ) -> None:
         """`edge_fields`: scalar fields every edge message has after its `value` (a run with
-        link models: `dropped` and `age`), given per edge after its payload in a packed step."""
+        link models: `sent`, `delivered`, `dropped` and `age`), given per edge after its payload
+        in a packed step. `norm_fields`: vector vessel fields whose Euclidean norm the vessel
+        record also carries (as `<name>_norm`, for Foxglove's plots; the reader leaves it out).
+        `live`: a server to show the run on as well (every step, or at most
+        `cosim.log.live.STEPS_PER_SECOND` a second); the writer stops it on closing."""
         self.path = Path(path)
+        self._live = live
+        try:
+            self._check_layout(vessel_ids, edges, vessel_fields, fleet_fields, paths, edge_payload_length,
+                               flush_every, edge_sources, edge_fields, norm_fields)
+        except BaseException:
+            self._stop_live()
+            raise
+        self._closed = False
+        self._busy = False
+        self._stop_signal: int | None = None
+        self._stop_pending = False
+        self._last_tick = -1
+        self._last_log_time = 0
+        self._steps_since_flush = 0
+        self._realtime: Any = None
+
+        if self.path.exists():  # never overwrite: a log already written stays
+            self._stop_live()
+            raise CosimError(f"{self.path}: a file is already there; choose another log path or remove it")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream = open(self.path, "xb")  # noqa: SIM115 - open as long as the writer, closed by _finish
+        except OSError as error:
+            self._stop_live()
+            raise CosimError(f"{self.path}: cannot create the run log ({error.strerror})") from error
+        try:
+            self._context = sdk.Context()
+            self._mcap = sdk.open_mcap(self._stream, context=self._context, writer_options=MCAPWriteOptions(**_OPTIONS))
+        except BaseException:
+            self._stream.close()
+            self._stop_live()
+            raise
+        try:
+            self._write_preamble(run_id, scenario_name, scenario_yaml, seed)
+        except BaseException:
+            self._finish()
+            raise
+
+    def _check_layout(
+        self,
+        vessel_ids: Sequence[str],
+        edges: Sequence[tuple[str, str]],
+        vessel_fields: Mapping[str, int],
+        fleet_fields: Mapping[str, int],
+        paths: Mapping[str, np.ndarray],
+        edge_payload_length: int,
+        flush_every: int,
+        edge_sources: Mapping[tuple[str, str], str] | None,
+        edge_fields: Mapping[str, int] | None,
+        norm_fields: Sequence[str],
+    ) -> None:
         self._vessel_ids = self._check_vessel_ids(vessel_ids)
         self._vessel_fields = _check_fields("vessel_fields", vessel_fields)
         for name in _POSE_FIELDS:
             if self._vessel_fields.get(name) != 1:
                 raise ValueError(f"vessel_fields: needs scalar field {name!r} (the pose drawn in Foxglove)")
         self._fleet_fields = _check_fields("fleet_fields", fleet_fields)
-        self._vessel_places = _places(self._vessel_fields)
-        self._fleet_places = _places(self._fleet_fields)
         self._record_length = sum(self._vessel_fields.values())
         self._edge_list = self._check_edges(edges)
         self._paths = self._check_paths(paths)
@@ -137,8 +198,8 @@ class RunLogWriter:
         self._edge_fields = _check_fields("edge_fields", edge_fields or {})
         if "value" in self._edge_fields or "tick_sent" in self._edge_fields:
             raise ValueError("edge_fields: 'value' and 'tick_sent' are every edge message's own")
-        self._payload_places = _places({"value": edge_payload_length} | self._edge_fields)
         self._edge_stride = edge_payload_length + sum(self._edge_fields.values())
+        self._norm_fields = self._check_norm_fields(norm_fields)
         # Lengths of a packed step's vessel, fleet and edge values.
         self._packed_lengths = (
             len(self._vessel_ids) * self._record_length,
@@ -149,30 +210,6 @@ class RunLogWriter:
         # Which session each edge's messages came from (run metadata `edge_sources`, JSON
         # {"source->destination": session id}): once per run, nothing on the per-step path.
         self._edge_sources = self._check_edge_sources(edge_sources)
-
-        self._closed = False
-        self._busy = False
-        self._stop_signal: int | None = None
-        self._stop_pending = False
-        self._last_tick = -1
-        self._last_log_time = 0
-        self._steps_since_flush = 0
-
-        if self.path.exists():  # never overwrite: a log already written stays
-            raise CosimError(f"{self.path}: a file is already there; choose another log path or remove it")
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = open(self.path, "xb")  # noqa: SIM115 - open as long as the writer, closed by _finish
-        except OSError as error:
-            raise CosimError(f"{self.path}: cannot create the run log ({error.strerror})") from error
-        try:
-            self._mcap = Writer(self._stream, chunk_size=_UNBOUNDED_CHUNK, compression=_COMPRESSION)
-            self._mcap.start(profile="", library=LIBRARY)
-            self._write_preamble(run_id, scenario_name, scenario_yaml, seed)
-        except BaseException:
-            self._closed = True
-            self._stream.close()
-            raise
 
     # -- what a step holds ------------------------------------------------------------------
 
@@ -241,25 +278,63 @@ class RunLogWriter:
             checked[vessel_id] = points
         return checked
 
+    def _check_norm_fields(self, names: Sequence[str]) -> list[str]:
+        for name in names:
+            if self._vessel_fields.get(name, 1) < 2:
+                raise ValueError(f"norm_fields: {name!r} is not a vector field of the vessel records")
+            if f"{name}{schemas.NORM_SUFFIX}" in self._vessel_fields:
+                raise ValueError(f"norm_fields: the records already have a field {name + schemas.NORM_SUFFIX!r}")
+        return list(names)
+
     # -- opening ----------------------------------------------------------------------------
 
-    def _schema(self, schema: dict[str, Any]) -> int:
-        return self._mcap.register_schema(schema["title"], JSONSCHEMA, json.dumps(schema).encode())
+    def _channel(self, make: Callable[[sdk.Context], Any]) -> Any:
+        """A channel of the file, and of the live server too when there is one."""
+        channel = make(self._context)
+        return channel if self._live is None else _Both(channel, make(self._live.context))
+
+    @staticmethod
+    def _record_channel(context: sdk.Context, topic: str, layout: schemas.RecordLayout) -> Any:
+        """The native channel behind `foxglove.Channel`: it logs bytes as they are, without the
+        wrapper's checks for JSON and str (a third of the per-step cost of logging)."""
+        schema = sdk.Schema(name=layout.name, encoding=schemas.SCHEMA_ENCODING, data=layout.schema())
+        return sdk.Channel(topic, schema=schema, message_encoding=schemas.MESSAGE_ENCODING, context=context).base
+
+    def _step_channels(self, context: sdk.Context) -> _StepChannels:
+        vessel_layout = schemas.vessel_record(self._vessel_fields, self._norm_fields)
+        edge_layout = schemas.edge_message(self._payload_length, self._edge_fields)
+        return _StepChannels(
+            records=[
+                self._record_channel(context, topics.vessel_record_topic(vessel_id), vessel_layout)
+                for vessel_id in self._vessel_ids
+            ],
+            tf=FrameTransformsChannel(topics.TF_TOPIC, context=context),
+            fleet=self._record_channel(context, topics.FLEET_TOPIC, schemas.fleet_record(self._fleet_fields)),
+            edges=[self._record_channel(context, topics.edge_topic(*edge), edge_layout) for edge in self._edge_list],
+        )
+
+    def _static(self, make: Callable[[sdk.Context], Any], message: Any) -> None:
+        """A message written once at the start, and sent to every live client that subscribes."""
+        make(self._context).log(message, log_time=0)
+        if self._live is not None:
+            self._live.keep(make(self._live.context), message, 0)
 
     def _write_preamble(self, run_id: str, scenario_name: str, scenario_yaml: str, seed: int) -> None:
         """What a log needs to reproduce and show its run, flushed before the first step."""
-        self._mcap.add_attachment(
-            create_time=0,
-            log_time=0,
-            name=topics.SCENARIO_ATTACHMENT,
-            media_type=topics.SCENARIO_MEDIA_TYPE,
+        self._mcap.attach(
+            log_time=0, create_time=0, name=topics.SCENARIO_ATTACHMENT, media_type=topics.SCENARIO_MEDIA_TYPE,
             data=scenario_yaml.encode(),
         )
+        self._mcap.attach(
+            log_time=0, create_time=0, name=topics.PATHS_ATTACHMENT, media_type=topics.PATHS_MEDIA_TYPE,
+            data=orjson.dumps(self._paths, option=orjson.OPT_SERIALIZE_NUMPY),
+        )
+        # The SDK names itself in the MCAP header; the run metadata names this project.
         run = {"run_id": run_id, "scenario_name": scenario_name, "seed": str(seed), "created_by": LIBRARY}
         if self._edge_sources is not None:
             run["edge_sources"] = json.dumps(self._edge_sources)
-        self._mcap.add_metadata(topics.RUN_METADATA, run)
-        self._mcap.add_metadata(
+        self._mcap.write_metadata(topics.RUN_METADATA, run)
+        self._mcap.write_metadata(
             topics.LAYOUT_METADATA,
             {
                 "format_version": topics.FORMAT_VERSION,
@@ -269,37 +344,38 @@ class RunLogWriter:
                 "fleet_fields": json.dumps(self._fleet_fields),
                 "edge_payload_length": str(self._payload_length),
             }
-            | ({"edge_fields": json.dumps(self._edge_fields)} if self._edge_fields else {}),
+            | ({"edge_fields": json.dumps(self._edge_fields)} if self._edge_fields else {})
+            | ({"norm_fields": json.dumps(self._norm_fields)} if self._norm_fields else {}),
         )
 
-        register = self._mcap.register_channel
-        record_schema = self._schema(schemas.vessel_record(self._vessel_fields))
-        self._vessels = [
-            _VesselChannels(
-                vessel_id=vessel_id,
-                frame=topics.vessel_frame(vessel_id),
-                color=foxglove.vessel_color(index),
-                record_channel=register(topics.vessel_record_topic(vessel_id), JSON, record_schema),
-            )
-            for index, vessel_id in enumerate(self._vessel_ids)
-        ]
-        self._tf_channel = register(topics.TF_TOPIC, JSON, self._schema(schemas.FRAME_TRANSFORMS))
-        scene_schema = self._schema(schemas.SCENE_UPDATE)
-        hulls_channel = register(topics.SCENE_VESSELS_TOPIC, JSON, scene_schema)
-        paths_channel = register(topics.SCENE_PATHS_TOPIC, JSON, scene_schema)
-        self._fleet_channel = register(topics.FLEET_TOPIC, JSON, self._schema(schemas.fleet_record(self._fleet_fields)))
-        self._events_channel = register(topics.EVENTS_TOPIC, JSON, self._schema(schemas.LOG))
-        edge_schema = self._schema(schemas.edge_message(self._payload_length, self._edge_fields))
-        self._edge_channels = [register(topics.edge_topic(*edge), JSON, edge_schema) for edge in self._edge_list]
-
         start = foxglove.stamp(0)
-        entities = [
-            foxglove.path_entity(start, topics.WORLD_FRAME, vessel.vessel_id, vessel.color, self._paths[vessel.vessel_id])
-            for vessel in self._vessels
+        colors = [foxglove.vessel_rgb(index) for index in range(len(self._vessel_ids))]
+        paths = [
+            foxglove.path_entity(start, topics.WORLD_FRAME, vessel_id, rgb, self._paths[vessel_id])
+            for vessel_id, rgb in zip(self._vessel_ids, colors)
         ]
-        self._mcap.add_message(paths_channel, 0, _to_json(foxglove.scene_update(entities)), 0)
-        hulls = [foxglove.vessel_entity(start, vessel.frame, vessel.vessel_id, vessel.color) for vessel in self._vessels]
-        self._mcap.add_message(hulls_channel, 0, _to_json(foxglove.scene_update(hulls)), 0)
+        self._static(lambda c: SceneUpdateChannel(topics.SCENE_PATHS_TOPIC, context=c), foxglove.scene_update(paths))
+        hulls = [
+            foxglove.vessel_entity(start, topics.vessel_frame(vessel_id), vessel_id, rgb)
+            for vessel_id, rgb in zip(self._vessel_ids, colors)
+        ]
+        self._static(lambda c: SceneUpdateChannel(topics.SCENE_VESSELS_TOPIC, context=c), foxglove.scene_update(hulls))
+
+        self._file_steps = self._step_channels(self._context)
+        self._live_steps = None if self._live is None else self._step_channels(self._live.context)
+        self._events = self._channel(lambda c: LogChannel(topics.EVENTS_TOPIC, context=c))
+
+        # Per step: where each record starts in the packed values, the pose's places in it,
+        # and the spans of the fields whose norm is written.
+        self._pack_vessel = schemas.vessel_record(self._vessel_fields, self._norm_fields).packer.pack
+        self._pack_fleet = schemas.fleet_record(self._fleet_fields).packer.pack
+        self._pack_edge = schemas.edge_message(self._payload_length, self._edge_fields).packer.pack
+        self._record_starts = range(0, self._packed_lengths[0], self._record_length)
+        self._edge_starts = range(0, self._packed_lengths[2], self._edge_stride or 1)
+        offsets = _offsets(self._vessel_fields)
+        self._pose = tuple(offsets[name] for name in _POSE_FIELDS)
+        self._norm_spans = [(offsets[name], offsets[name] + self._vessel_fields[name]) for name in self._norm_fields]
+        self._frames = [topics.vessel_frame(vessel_id) for vessel_id in self._vessel_ids]
         self._flush()
 
     # -- steps ------------------------------------------------------------------------------
@@ -332,19 +408,37 @@ class RunLogWriter:
                 f"write_packed_step: {len(vessels)} vessel, {len(fleet)} fleet and {len(edges)} edge values,"
                 f" expected {lengths[0]}, {lengths[1]} and {lengths[2]}"
             )
-        head = {"tick": tick, "t": t}
-        records = [
-            _message(head, self._vessel_places, vessels, index * self._record_length)
-            for index in range(len(self._vessels))
-        ]
-        edge_head = {"tick": tick, "t": t, "tick_sent": tick_sent}
-        edge_messages = [
-            (channel, _message(edge_head, self._payload_places, edges, rank * self._edge_stride))
-            for rank, channel in enumerate(self._edge_channels)
-        ]
+        # Every message is encoded before any is logged, so a failure leaves no half step.
+        size, stride = self._record_length, self._edge_stride
+        pack = self._pack_vessel
+        if self._norm_spans:
+            spans = self._norm_spans
+            records = [
+                pack(tick, t, *vessels[o : o + size], *[math.hypot(*vessels[o + a : o + b]) for a, b in spans])
+                for o in self._record_starts
+            ]
+        else:
+            records = [pack(tick, t, *vessels[o : o + size]) for o in self._record_starts]
         log_time = round(t * 1e9)
-        fleet_message = _message(head, self._fleet_places, fleet, 0)
-        self._add_step(tick, log_time, self._encode_step(log_time, records, fleet_message, edge_messages))
+        ix, iy, ipsi = self._pose
+        transforms = foxglove.frame_transforms(
+            foxglove.stamp(log_time),
+            topics.WORLD_FRAME,
+            [(frame, vessels[o + ix], vessels[o + iy], vessels[o + ipsi]) for frame, o in zip(self._frames, self._record_starts)],
+        )
+        fleet_record = self._pack_fleet(tick, t, *fleet)
+        pack = self._pack_edge
+        edge_messages = [pack(tick, tick_sent, t, *edges[o : o + stride]) for o in self._edge_starts]
+
+        self._file_steps.log(log_time, records, transforms, fleet_record, edge_messages)
+        self._last_tick = tick
+        self._last_log_time = log_time
+        self._steps_since_flush += 1
+        if self._steps_since_flush >= self._flush_every:
+            self._flush()
+        if self._live_steps is not None and self._live is not None and self._live.due():
+            self._live_steps.log(log_time, records, transforms, fleet_record, edge_messages)
+            self._live.broadcast_time(log_time)
 
     def _check_step(self, caller: str, tick: int, t: float) -> None:
         if self._closed:
@@ -354,36 +448,14 @@ class RunLogWriter:
         if not t >= 0.0:
             raise ValueError(f"{caller}: simulation time {t} is not >= 0")
 
-    def _encode_step(
-        self,
-        log_time: int,
-        records: Sequence[Mapping[str, Any]],
-        fleet: Mapping[str, Any],
-        edge_messages: Sequence[tuple[int, Mapping[str, Any]]],
-    ) -> list[tuple[int, bytes]]:
-        """A step's messages in writing order: per vessel its record, every vessel's transform
-        in one message, the fleet record, then the edge messages (channel, message) in edge
-        order. Encoded whole before any is added, so a failure leaves no half step."""
-        stamp = foxglove.stamp(log_time)
-        payloads = [(vessel.record_channel, _to_json(record)) for vessel, record in zip(self._vessels, records)]
-        transforms = [
-            foxglove.frame_transform(stamp, topics.WORLD_FRAME, vessel.frame, record["x"], record["y"], record["psi"])
-            for vessel, record in zip(self._vessels, records)
-        ]
-        payloads.append((self._tf_channel, _to_json({"transforms": transforms})))
-        payloads.append((self._fleet_channel, _to_json(fleet)))
-        payloads += [(channel, _to_json(message)) for channel, message in edge_messages]
-        return payloads
-
-    def _add_step(self, tick: int, log_time: int, payloads: Iterable[tuple[int, bytes]]) -> None:
-        add = self._mcap.add_message
-        for channel, data in payloads:
-            add(channel, log_time, data, log_time, tick)
-        self._last_tick = tick
-        self._last_log_time = log_time
-        self._steps_since_flush += 1
-        if self._steps_since_flush >= self._flush_every:
-            self._flush()
+    def write_realtime(self, tick: int, t: float, factor: float, factor_mean: float, target: float) -> None:
+        """The real-time factor a paced run achieved up to `tick`, on its own channel (wall-clock
+        facts: not read back by `load_run`, so never compared between runs)."""
+        if self._realtime is None:
+            self._realtime = self._channel(lambda c: self._record_channel(c, topics.REALTIME_TOPIC, schemas.REALTIME))
+            self._pack_realtime = schemas.REALTIME.packer.pack
+        message = self._pack_realtime(tick, t, factor, factor_mean, target)
+        self._realtime.log(message, log_time=round(t * 1e9))
 
     def _flush(self) -> None:
         """End the chunk and hand the bytes to the OS: enough to survive a killed process."""
@@ -393,19 +465,23 @@ class RunLogWriter:
     # -- faults and closing -----------------------------------------------------------------
 
     def _note(self, message: str) -> None:
-        stamp = foxglove.stamp(self._last_log_time)
-        entry = foxglove.log_entry(stamp, foxglove.LOG_ERROR, message, LIBRARY)
-        self._mcap.add_message(self._events_channel, self._last_log_time, _to_json(entry), self._last_log_time)
+        entry = foxglove.error_entry(foxglove.stamp(self._last_log_time), message, LIBRARY)
+        self._events.log(entry, log_time=self._last_log_time)
         self._flush()
+
+    def _stop_live(self) -> None:
+        if self._live is not None:
+            self._live.close()
 
     def _finish(self) -> None:
         if self._closed:
             return
         self._closed = True
         try:
-            self._mcap.finish()
+            self._mcap.close()
         finally:
             self._stream.close()
+            self._stop_live()
 
     def close(self) -> None:
         """Write the summary and footer; the file is then complete. Closing twice is harmless."""

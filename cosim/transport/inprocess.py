@@ -1,7 +1,8 @@
 """The lockstep protocol in one process: the default transport and the reference for Zenoh.
 
-Messages go straight from each agent's cycle into its out-neighbours' inboxes, framed with their
-tick exactly as on Zenoh, so both transports hand agents the same bytes.
+Messages go straight from each agent's cycle into its out-neighbours' inboxes, filed by their
+tick as on Zenoh (the tick handed beside the payload instead of framed into its bytes), so both
+transports hand agents the same bytes.
 """
 
 from __future__ import annotations
@@ -23,10 +24,11 @@ class InProcessTransport:
         """Nothing to wait for: the agents' plants were loaded when they were built."""
 
     def release(self, tick: int) -> None:
-        for vessel_id, cycle in self.cycles.items():
-            frame = cycle.first_message() if tick == 0 else cycle.finish(tick - 1)
+        cycles = self.cycles
+        for vessel_id, cycle in cycles.items():
+            payload = cycle.message(tick)
             for target in cycle.targets(tick):
-                self.cycles[target].offer(vessel_id, frame)
+                cycles[target].deliver(vessel_id, tick, payload)
 
     def collect(self, tick: int) -> dict[str, bytes]:
         records = {}

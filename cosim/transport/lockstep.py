@@ -42,6 +42,13 @@ class AgentCycle:
         """The framed message of tick 0, for every out-neighbour `targets(0)` names."""
         return frames.pack(0, self.agent.message(0))
 
+    def message(self, tick: int) -> bytes:
+        """The unframed message of `tick`, having advanced over tick - 1 first (tick > 0): what
+        `first_message` and `finish` frame, for a transport that carries the tick beside it."""
+        if tick:
+            self.agent.advance(tick - 1)
+        return self.agent.message(tick)
+
     def targets(self, tick: int) -> tuple[str, ...]:
         """The out-neighbours the message of `tick` goes to: all of them, or with link models
         those whose link does not drop it."""
@@ -53,13 +60,17 @@ class AgentCycle:
         tick, payload = frames.unpack(frame)
         return self.inbox.offer(source, tick, payload)
 
+    def deliver(self, source: str, tick: int, payload: bytes) -> Offer:
+        """`offer` of a message whose tick travels beside it (`message`)."""
+        return self.inbox.offer(source, tick, payload)
+
     def missing(self, tick: int) -> tuple[str, ...]:
         return self.inbox.missing(tick)
 
     def step(self, tick: int) -> bytes:
         """The record of `tick`, from every in-neighbour's message of that tick (with link
         models: the newest each has delivered by then, and its age)."""
-        if isinstance(self.inbox, TickInbox):
+        if self._out is None:
             return self.agent.step(tick, self.inbox.take(tick))
         held = self.inbox.take(tick)
         inbox = {source: h.payload for source, h in held.items()}
@@ -68,8 +79,7 @@ class AgentCycle:
     def finish(self, tick: int) -> bytes:
         """After tick `tick`'s record is out: advance over the tick, then the framed message of
         tick + 1 (for `targets(tick + 1)`)."""
-        self.agent.advance(tick)
-        return frames.pack(tick + 1, self.agent.message(tick + 1))
+        return frames.pack(tick + 1, self.message(tick + 1))
 
 
 class Transport(Protocol):

@@ -1,0 +1,102 @@
+"""In-process cost of one vessel for one tick (a vessel-step), at 8, 32 and 96 vessels.
+
+Generated fleets of configs/fleet100.yaml (`fleet.count` set; star graph, paper plant and law),
+`--duration` s each, timed over the tick loop alone (`drive`: agents, transport, recorder; no
+start-up): with the run's MCAP log, and with a writer that discards every step (the log's own
+cost apart, as the log has its own benchmark: log_write.py). A third run with the laws and
+plants wrapped in timers splits the logless figure into the law (`control` and `advance` of
+every control law), the plant (`step` of every plant) and the rest: the agent cycle, inboxes,
+record packing, the fleet evaluation, the recorder and its history. Best of `--repeat` each.
+Goal: at most 20 us per vessel-step, flat in fleet size.
+
+    python benchmarks/vessel_step.py [--sizes 8 32 96] [--duration 60] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from cosim.assembly import build_agents, close_agents
+from cosim.config.loading import load_scenario
+from cosim.locations import CONFIGS
+from cosim.plan import RunPlan, make_plan
+from cosim.run import open_log
+from cosim.step_recorder import StepRecorder
+from cosim.transport.inprocess import InProcessTransport
+from cosim.transport.lockstep import drive
+
+
+class DiscardingWriter:
+    """Takes every step and keeps nothing: the loop without the log."""
+
+    def write_packed_step(self, *step: Any) -> None:
+        pass
+
+
+def timed(function: Callable[..., Any], total: list[float]) -> Callable[..., Any]:
+    def call(*args: Any) -> Any:
+        start = time.perf_counter()
+        result = function(*args)
+        total[0] += time.perf_counter() - start
+        return result
+
+    return call
+
+
+def loop(plan: RunPlan, folder: Path, mode: str) -> tuple[float, float, float]:
+    """(loop wall time, time in the laws, time in the plants) of one run; `mode` is "log",
+    "discard" or "split" (discard, laws and plants timed)."""
+    agents = build_agents(plan)
+    law_time, plant_time = [0.0], [0.0]
+    if mode == "split":
+        for agent in agents:
+            agent.law.control = timed(agent.law.control, law_time)
+            agent.law.advance = timed(agent.law.advance, law_time)
+            agent.plant.step = timed(agent.plant.step, plant_time)
+    try:
+        transport = InProcessTransport(agents, plan.links)
+        if mode == "log":
+            with open_log(plan, "vessel-step", folder / f"{len(agents)}-{time.monotonic_ns()}.mcap") as writer:
+                started = time.perf_counter()
+                drive(transport, plan.ticks, StepRecorder(plan, writer))
+                wall = time.perf_counter() - started
+        else:
+            started = time.perf_counter()
+            drive(transport, plan.ticks, StepRecorder(plan, DiscardingWriter()))  # type: ignore[arg-type]
+            wall = time.perf_counter() - started
+    finally:
+        close_agents(agents)
+    return wall, law_time[0], plant_time[0]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[8, 32, 96])
+    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    print(f"us per vessel-step (best of {args.repeat}), {args.duration:g} s runs; goal <= 20, flat in fleet size")
+    print(f"{'vessels':>7} {'with log':>9} {'no log':>7} {'law':>6} {'plant':>6} {'rest':>6}  shares of the logless figure")
+    with tempfile.TemporaryDirectory() as folder:
+        for size in args.sizes:
+            scenario = load_scenario(
+                CONFIGS / "fleet100.yaml", [f"fleet.count={size}", f"time.duration={args.duration}", "time.control_step=0.1", "log.figures=false"]
+            )
+            plan = make_plan(scenario)
+            steps = plan.ticks * size
+            per = {mode: min((loop(plan, Path(folder), mode) for _ in range(args.repeat)), key=lambda r: r[0])
+                   for mode in ("log", "discard", "split")}
+            logged, bare = (1e6 * per[mode][0] / steps for mode in ("log", "discard"))
+            law, plant = (1e6 * value / steps for value in per["split"][1:])
+            rest = bare - law - plant
+            print(f"{size:7d} {logged:9.1f} {bare:7.1f} {law:6.1f} {plant:6.1f} {rest:6.1f}  "
+                  f"law {law / bare:.0%}, plant {plant / bare:.0%}, rest {rest / bare:.0%}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
