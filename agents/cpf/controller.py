@@ -116,7 +116,8 @@ class CpfController:
         self._exchange_times = array("d")  # predict: t of each tick's exchange (first control after a message)
         self._new_exchange = False
         self._c = [float(value) for value in c0]
-        self._truth = truth
+        # The truth V3 compares the estimates with, in one tuple: (u_c, v_c, phi_u (4)).
+        self._truth_values = None if truth is None else (*truth.current, *truth.phi_u)
         # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
         self._held: tuple[HeldPlant, list[float], list[float]] | None = None
         self._xi_sent: float | None = None  # own xi of the last message: the exchange's instant
@@ -205,10 +206,11 @@ class CpfController:
         return q.tau, record
 
     def _V3(self, z1: Sequence[float], z2: Sequence[float]) -> float:
-        if self._truth is None:
+        truth = self._truth_values
+        if truth is None:
             return math.nan
         c = self._c
-        (uc, vc), (p1, p2, p3, p4) = self._truth.current, self._truth.phi_u
+        uc, vc, p1, p2, p3, p4 = truth
         return lyapunov_V3(
             z1, z2, self._M,
             (uc - c[2], vc - c[3]), (p1 - c[4], p2 - c[5], p3 - c[6], p4 - c[7]),

@@ -24,7 +24,10 @@ import numpy as np
 
 from agents.cpf.model import NominalModel
 from agents.errors import ControllerSettingsError
-from agents.paths import DesiredPath, wrap_angle
+from agents.paths import DesiredPath
+
+_PI = math.pi
+_TWO_PI = 2 * math.pi
 
 
 def _diagonal(name: str, value: Sequence[float], size: int) -> np.ndarray:
@@ -91,6 +94,9 @@ class CpfTerms(NamedTuple):
     eta_d: tuple[float, float, float]
 
 
+# CpfTerms(*fields) without the NamedTuple's Python-level __new__ (a frame per law call).
+_new_terms = tuple.__new__
+
 # The plant sample of one tick as the law reads it: (x, y, psi, u, v, r, cos psi, sin psi,
 # |u|u, u v, u r, |r|r), the last four being Phi_u's non-zero entries. Made once per tick by
 # `CpfLaw.hold` and shared by the force and every RK4 stage of the controller state.
@@ -127,8 +133,8 @@ class CpfLaw:
 
     def terms_held(self, held: HeldPlant, c: Sequence[float], neighbour_xi: Sequence[float]) -> CpfTerms:
         """`terms` at a plant sample already held by `hold`; c a sequence of 8 floats."""
-        gamma, gamma_dot, a, b, *phi_hat = c
-        return self._law(held, gamma, gamma_dot, a, b, neighbour_xi, phi_hat)
+        gamma, gamma_dot, a, b, p0, p1, p2, p3 = c
+        return self._law(held, gamma, gamma_dot, a, b, neighbour_xi, (p0, p1, p2, p3))
 
     def integrate(
         self,
@@ -152,13 +158,29 @@ class CpfLaw:
         law = self._law
         half = 0.5 * h
         sixth = h / 6.0
-        g, gd, a, b = c[:4]
-        k1 = c_dot
-        k2 = law(held, g + half * k1[0], gd + half * k1[1], a + half * k1[2], b + half * k1[3], neighbour_xi, None)
-        k3 = law(held, g + half * k2[0], gd + half * k2[1], a + half * k2[2], b + half * k2[3], neighbour_xi, None)
-        k4 = law(held, g + h * k3[0], gd + h * k3[1], a + h * k3[2], b + h * k3[3], neighbour_xi, None)
-        x = [xi + sixth * (p + 2.0 * q + 2.0 * s + w) for xi, p, q, s, w in zip(c, k1, k2, k3, k4)]
-        return x
+        # Written out per component: a comprehension over zip() of the eight would cost more
+        # than its arithmetic. Each component is c + h/6 (k1 + 2 k2 + 2 k3 + k4).
+        g, gd, a, b, f0, f1, f2, f3 = c
+        g1, gd1, a1, b1, f01, f11, f21, f31 = c_dot
+        g2, gd2, a2, b2, f02, f12, f22, f32 = law(
+            held, g + half * g1, gd + half * gd1, a + half * a1, b + half * b1, neighbour_xi, None
+        )
+        g3, gd3, a3, b3, f03, f13, f23, f33 = law(
+            held, g + half * g2, gd + half * gd2, a + half * a2, b + half * b2, neighbour_xi, None
+        )
+        g4, gd4, a4, b4, f04, f14, f24, f34 = law(
+            held, g + h * g3, gd + h * gd3, a + h * a3, b + h * b3, neighbour_xi, None
+        )
+        return [
+            g + sixth * (g1 + 2.0 * g2 + 2.0 * g3 + g4),
+            gd + sixth * (gd1 + 2.0 * gd2 + 2.0 * gd3 + gd4),
+            a + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            b + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            f0 + sixth * (f01 + 2.0 * f02 + 2.0 * f03 + f04),
+            f1 + sixth * (f11 + 2.0 * f12 + 2.0 * f13 + f14),
+            f2 + sixth * (f21 + 2.0 * f22 + 2.0 * f23 + f24),
+            f3 + sixth * (f31 + 2.0 * f32 + 2.0 * f33 + f34),
+        ]
 
     def _law(
         self,
@@ -181,9 +203,10 @@ class CpfLaw:
         x, y, psi, u, v, r, cs, sn, uu, uv, ur, rr = held  # uu = |u|u, uv = u v, ur = u r, rr = |r|r
         xd, yd, psid, d1x, d1y, d1p, d2x, d2y, d2p = self._path_at(gamma)  # eta_d, eta_d', eta_d''
 
-        # z1 = J^T (eta - eta_d), heading difference wrapped (J^T w = (c w0 + s w1, -s w0 + c w1, w2)).
+        # z1 = J^T (eta - eta_d), heading difference wrapped into (-pi, pi] (agents.paths.wrap_angle,
+        # inlined) (J^T w = (c w0 + s w1, -s w0 + c w1, w2)).
         ex, ey = x - xd, y - yd
-        z1u, z1v, z1r = cs * ex + sn * ey, -sn * ex + cs * ey, wrap_angle(psi - psid)
+        z1u, z1v, z1r = cs * ex + sn * ey, -sn * ex + cs * ey, _PI - (_PI - (psi - psid)) % _TWO_PI
         # drift = J^T (nu_c_hat - eta_d' v_d); alpha = -drift - K1 z1; z2 = nu_r - alpha.
         wx, wy = a - d1x * v_d, b - d1y * v_d
         drift_u, drift_v, drift_r = cs * wx + sn * wy, -sn * wx + cs * wy, -d1p * v_d
@@ -228,10 +251,10 @@ class CpfLaw:
             -z1v - K2v * z2v + m_u * r * u - uv * ph1 - ur * ph2 + m_v * (sigma_v + ag_v * v_d),
             -z1r - K2r * z2r - N_r * r - rr * ph3 + I_r * (sigma_r + ag_r * v_d),
         )
-        return CpfTerms(
+        return _new_terms(CpfTerms, (
             tau, c_dot, (z1u, z1v, z1r), (z2u, z2v, z2r), (alpha_u, alpha_v, alpha_r),
             xi, zeta, mu, (rho0, rho1, z1r + K1r * Mz2r), (pi0, pi1, pi2, pi3), (xd, yd, psid),
-        )
+        ))
 
 
 def lyapunov_V3(

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import signal
+import struct
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -367,15 +368,28 @@ class RunLogWriter:
 
         # Per step: where each record starts in the packed values, the pose's places in it,
         # and the spans of the fields whose norm is written.
-        self._pack_vessel = schemas.vessel_record(self._vessel_fields, self._norm_fields).packer.pack
         self._pack_fleet = schemas.fleet_record(self._fleet_fields).packer.pack
-        self._pack_edge = schemas.edge_message(self._payload_length, self._edge_fields).packer.pack
         self._record_starts = range(0, self._packed_lengths[0], self._record_length)
-        self._edge_starts = range(0, self._packed_lengths[2], self._edge_stride or 1)
         offsets = _offsets(self._vessel_fields)
         self._pose = tuple(offsets[name] for name in _POSE_FIELDS)
         self._norm_spans = [(offsets[name], offsets[name] + self._vessel_fields[name]) for name in self._norm_fields]
         self._frames = [topics.vessel_frame(vessel_id) for vessel_id in self._vessel_ids]
+        # A record is (*counters, t, *values) as one little-endian struct (`RecordLayout.packer`),
+        # so its bytes are the counters and t packed once for the step, then its cut of every
+        # record's values packed at once: one struct.pack a step, not one a message with its
+        # arguments sliced out. Vessel records end with their norms, packed at once alike.
+        vessel_layout = schemas.vessel_record(self._vessel_fields, self._norm_fields)
+        edge_layout = schemas.edge_message(self._payload_length, self._edge_fields)
+        self._pack_vessel_head = struct.Struct(f"<{len(vessel_layout.counters)}qd").pack
+        self._pack_edge_head = struct.Struct(f"<{len(edge_layout.counters)}qd").pack
+        vessel_count, norm_count = len(self._vessel_ids), len(self._norm_spans)
+        self._pack_vessels = struct.Struct(f"<{self._packed_lengths[0]}d").pack
+        self._pack_norms = struct.Struct(f"<{vessel_count * norm_count}d").pack
+        self._pack_edges = struct.Struct(f"<{self._packed_lengths[2]}d").pack
+        self._norm_places = [(o + a, o + b) for o in self._record_starts for a, b in self._norm_spans]
+        values, norms, edge = 8 * self._record_length, 8 * norm_count, 8 * self._edge_stride
+        self._record_cuts = [(k * values, (k + 1) * values, k * norms, (k + 1) * norms) for k in range(vessel_count)]
+        self._edge_cuts = [(k * edge, (k + 1) * edge) for k in range(len(self._edge_list))]
         self._flush()
 
     # -- steps ------------------------------------------------------------------------------
@@ -409,16 +423,11 @@ class RunLogWriter:
                 f" expected {lengths[0]}, {lengths[1]} and {lengths[2]}"
             )
         # Every message is encoded before any is logged, so a failure leaves no half step.
-        size, stride = self._record_length, self._edge_stride
-        pack = self._pack_vessel
-        if self._norm_spans:
-            spans = self._norm_spans
-            records = [
-                pack(tick, t, *vessels[o : o + size], *[math.hypot(*vessels[o + a : o + b]) for a, b in spans])
-                for o in self._record_starts
-            ]
-        else:
-            records = [pack(tick, t, *vessels[o : o + size]) for o in self._record_starts]
+        head = self._pack_vessel_head(tick, t)
+        values = self._pack_vessels(*vessels)
+        hypot = math.hypot
+        norms = self._pack_norms(*[hypot(*vessels[a:b]) for a, b in self._norm_places])
+        records = [head + values[a:b] + norms[c:d] for a, b, c, d in self._record_cuts]
         log_time = round(t * 1e9)
         ix, iy, ipsi = self._pose
         transforms = foxglove.frame_transforms(
@@ -427,8 +436,9 @@ class RunLogWriter:
             [(frame, vessels[o + ix], vessels[o + iy], vessels[o + ipsi]) for frame, o in zip(self._frames, self._record_starts)],
         )
         fleet_record = self._pack_fleet(tick, t, *fleet)
-        pack = self._pack_edge
-        edge_messages = [pack(tick, tick_sent, t, *edges[o : o + stride]) for o in self._edge_starts]
+        head = self._pack_edge_head(tick, tick_sent, t)
+        values = self._pack_edges(*edges)
+        edge_messages = [head + values[a:b] for a, b in self._edge_cuts]
 
         self._file_steps.log(log_time, records, transforms, fleet_record, edge_messages)
         self._last_tick = tick

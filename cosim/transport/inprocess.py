@@ -28,7 +28,7 @@ class InProcessTransport:
         for vessel_id, cycle in cycles.items():
             payload = cycle.message(tick)
             for target in cycle.targets(tick):
-                cycles[target].deliver(vessel_id, tick, payload)
+                cycles[target].inbox.offer(vessel_id, tick, payload)  # `AgentCycle.deliver`, one call less
 
     def collect(self, tick: int) -> dict[str, bytes]:
         records = {}

@@ -95,6 +95,8 @@ class TickInbox:
 
     def missing(self, tick: int) -> tuple[str, ...]:
         frames = self._by_tick.get(tick, {})
+        if len(frames) == len(self.senders):  # only known senders are filed: the tick is complete
+            return ()
         return tuple(sender for sender in self.senders if sender not in frames)
 
     def is_complete(self, tick: int) -> bool:
@@ -107,9 +109,11 @@ class TickInbox:
         missing = self.missing(tick)
         if missing:
             raise ValueError(f"tick {tick} is incomplete: no frame yet from {', '.join(missing)}")
-        frames = self._by_tick.pop(tick, {})
-        for older in [t for t in self._by_tick if t < tick]:
-            del self._by_tick[older]
+        by_tick = self._by_tick
+        frames = by_tick.pop(tick, {})
+        if by_tick:  # frames of other ticks (a sender ahead, or stale): drop those older than this
+            for older in [t for t in by_tick if t < tick]:
+                del by_tick[older]
         self._floor = tick + 1
         return {sender: frames[sender] for sender in self.senders}
 
