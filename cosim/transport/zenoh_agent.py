@@ -138,11 +138,13 @@ class _AgentLoop:
         self.in_keys = {source: keys.edge(source, self.me) for source in agent.in_neighbours}
         self.latest_clock = -1
         self.tick = 0
-        self.status = AgentStatus(0, Phase.START)  # replaced whole, read by the query thread
+        # (tick, phase, whom it waits for): replaced whole, read by the query thread. A plain
+        # tuple, as it changes three times a tick; the AgentStatus is made only when asked for.
+        self.where: tuple[int, Phase, tuple[str, ...]] = (0, Phase.START, ())
         self.unreachable: Callable[[], str | None] = lambda: None
 
     def answer_status(self, query: zenoh.Query) -> None:
-        query.reply(self.keys.status(self.me), self.status.to_bytes())
+        query.reply(self.keys.status(self.me), AgentStatus(*self.where).to_bytes())
 
     def run(self, start_timeout: float, tick_timeout: float, ticks: int | None) -> int:
         try:
@@ -189,7 +191,7 @@ class _AgentLoop:
         needed[ORCHESTRATOR_ROLE] = "the orchestrator"
         deadline = time.monotonic() + timeout
         while absent := tuple(label for name, label in needed.items() if name not in self.sessions):
-            self.status = AgentStatus(0, Phase.START, absent)
+            self.where = (0, Phase.START, absent)
             if not self._handle_next(deadline):
                 why = self.unreachable()
                 raise RunFault(
@@ -199,14 +201,14 @@ class _AgentLoop:
 
     def _await_stop(self, timeout: float) -> None:
         """After the last tick: nothing more to compute; the orchestrator's stop ends the run."""
-        self.status = AgentStatus(self.tick, Phase.CLOCK)
+        self.where = (self.tick, Phase.CLOCK, ())
         deadline = time.monotonic() + timeout
         while self._handle_next(deadline):
             pass
         raise RunFault(f"agent {self.me}: no stop from the orchestrator within {timeout} s after the last tick")
 
     def _await_clock(self, tick: int, timeout: float) -> None:
-        self.status = AgentStatus(tick, Phase.CLOCK)
+        self.where = (tick, Phase.CLOCK, ())
         deadline = time.monotonic() + timeout
         while self.latest_clock < tick:
             if not self._handle_next(deadline):
@@ -222,12 +224,12 @@ class _AgentLoop:
         """The record of tick `tick`, from every in-neighbour's message of that tick."""
         deadline = time.monotonic() + timeout
         while missing := self.cycle.missing(tick):
-            self.status = AgentStatus(tick, Phase.MESSAGES, missing)
+            self.where = (tick, Phase.MESSAGES, missing)
             if not self._handle_next(deadline):
                 raise RunFault(
                     f"agent {self.me}: no message from {', '.join(missing)} for tick {tick} within {timeout} s"
                 )
-        self.status = AgentStatus(tick, Phase.STEPPING)
+        self.where = (tick, Phase.STEPPING, ())
         return self.cycle.step(tick)
 
     def _handle_next(self, deadline: float) -> bool:
