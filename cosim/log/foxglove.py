@@ -10,7 +10,7 @@ in `/scene/vessels` (locked to the vessel frames, so written once), the desired 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from foxglove.messages import (
@@ -89,6 +89,20 @@ def frame_transforms(timestamp: Timestamp, parent: str, poses: Sequence[tuple[st
     return FrameTransforms(transforms=transforms)
 
 
+def _line(
+    kind: LinePrimitiveLineType, points: Iterable[Sequence[float]], thickness: float, scale_invariant: bool, color: Color,
+) -> LinePrimitive:
+    """A line in the entity's frame through (x, y) points on the water (z = 0)."""
+    return LinePrimitive(
+        type=kind,
+        pose=_origin(),
+        thickness=thickness,
+        scale_invariant=scale_invariant,
+        points=[Point3(x=px, y=py, z=0.0) for px, py in points],
+        color=color,
+    )
+
+
 def vessel_entity(timestamp: Timestamp, vessel_frame: str, vessel_id: str, rgb: tuple[float, float, float]) -> SceneEntity:
     """The hull outline and id label, drawn in the vessel's own frame and locked to it.
 
@@ -100,16 +114,7 @@ def vessel_entity(timestamp: Timestamp, vessel_frame: str, vessel_id: str, rgb: 
         id=vessel_id,
         lifetime=FOREVER,
         frame_locked=True,
-        lines=[
-            LinePrimitive(
-                type=LinePrimitiveLineType.LineLoop,
-                pose=_origin(),
-                thickness=0.15,
-                scale_invariant=False,
-                points=[Point3(x=px, y=py, z=0.0) for px, py in HULL_OUTLINE],
-                color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0),
-            )
-        ],
+        lines=[_line(LinePrimitiveLineType.LineLoop, HULL_OUTLINE, 0.15, False, Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0))],
         texts=[
             TextPrimitive(
                 pose=Pose(position=Vector3(x=0.0, y=0.0, z=_LABEL_HEIGHT), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
@@ -131,16 +136,7 @@ def path_entity(timestamp: Timestamp, frame: str, vessel_id: str, rgb: tuple[flo
         id=vessel_id,
         lifetime=FOREVER,
         frame_locked=False,
-        lines=[
-            LinePrimitive(
-                type=LinePrimitiveLineType.LineStrip,
-                pose=_origin(),
-                thickness=2.0,
-                scale_invariant=True,
-                points=[Point3(x=px, y=py, z=0.0) for px, py in points.tolist()],
-                color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=0.6),
-            )
-        ],
+        lines=[_line(LinePrimitiveLineType.LineStrip, points.tolist(), 2.0, True, Color(r=rgb[0], g=rgb[1], b=rgb[2], a=0.6))],
     )
 
 
