@@ -45,14 +45,7 @@ static void fmi1_sink(Instance *instance, Status status, const char *category, c
 {
     const fmi1CallbackLogger logger = (fmi1CallbackLogger)instance->log_function;
     char escaped[2048];
-    size_t j = 0;
-    for (size_t i = 0; message[i] && j + 2 < sizeof escaped; i++) {
-        if (message[i] == '%') {
-            escaped[j++] = '%';
-        }
-        escaped[j++] = message[i];
-    }
-    escaped[j] = '\0';
+    instance_escape_percent(message, escaped, sizeof escaped);
     logger(instance, instance->name, (fmi1Status)status, category, escaped);
 }
 

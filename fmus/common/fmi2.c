@@ -21,14 +21,7 @@ static void fmi2_sink(Instance *instance, Status status, const char *category, c
 {
     const fmi2CallbackLogger logger = (fmi2CallbackLogger)instance->log_function;
     char escaped[2048];
-    size_t j = 0;
-    for (size_t i = 0; message[i] && j + 2 < sizeof escaped; i++) {
-        if (message[i] == '%') {
-            escaped[j++] = '%';
-        }
-        escaped[j++] = message[i];
-    }
-    escaped[j] = '\0';
+    instance_escape_percent(message, escaped, sizeof escaped);
     logger(instance->environment, instance->name, (fmi2Status)status, category, escaped);
 }
 

@@ -158,6 +158,18 @@ Status instance_set_debug_logging(Instance *instance, bool logging_on, size_t n,
     return STATUS_OK;
 }
 
+void instance_escape_percent(const char *message, char *out, size_t size)
+{
+    size_t j = 0;
+    for (size_t i = 0; message[i] && j + 2 < size; i++) {
+        if (message[i] == '%') {
+            out[j++] = '%';
+        }
+        out[j++] = message[i];
+    }
+    out[j] = '\0';
+}
+
 bool instance_check_mode(Instance *instance, const char *function, unsigned allowed)
 {
     if (!instance) {

@@ -70,6 +70,10 @@ Status instance_set_debug_logging(Instance *instance, bool logging_on, size_t n,
 /* Logs and returns false when the current mode is not in `allowed`. */
 bool instance_check_mode(Instance *instance, const char *function, unsigned allowed);
 
+/* Copy `message` into `out` (of `size` bytes, truncated to fit) with every '%' doubled: the
+ * FMI 1.0 and 2.0 loggers treat the message as a printf format. */
+void instance_escape_percent(const char *message, char *out, size_t size);
+
 Status instance_get_real(Instance *instance, const uint32_t vr[], size_t n, double values[]);
 Status instance_set_real(Instance *instance, const uint32_t vr[], size_t n, const double values[]);
 Status instance_get_integer(Instance *instance, const uint32_t vr[], size_t n, int32_t values[]);
