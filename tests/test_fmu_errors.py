@@ -27,6 +27,8 @@ from cosim.fmu.build import ensure_fmu, platform_folder
 from cosim.plant.plant import open_plant
 from cosim.plant.ports import PortBinding, PortMap
 
+from fmu_archives import rewritten, xml_edit
+
 # (FMI version, interface): the three versions, FMI 1 once per standard
 FLAVOURS = [(1, "me"), (1, "cs"), (2, "me"), (3, "me")]
 FLAVOUR_IDS = ["fmi1me", "fmi1cs", "fmi2", "fmi3"]
@@ -34,22 +36,6 @@ FLAVOUR_IDS = ["fmi1me", "fmi1cs", "fmi2", "fmi3"]
 
 def vessel(version: int, interface: str) -> Path:
     return ensure_fmu("vessel3dof", version, interface=interface)
-
-
-def rewritten(source: Path, target: Path, rewrite: Callable[[str, bytes], bytes | None],
-              stored: tuple[str, ...] = ()) -> Path:
-    """A copy of ``source`` with each member's content rewritten (None drops it); members
-    named in ``stored`` are written uncompressed."""
-    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as new:
-        for name in old.namelist():
-            content = rewrite(name, old.read(name))
-            if content is not None:
-                new.writestr(name, content, zipfile.ZIP_STORED if name in stored else zipfile.ZIP_DEFLATED)
-    return target
-
-
-def xml_edit(edit: Callable[[str], str]) -> Callable[[str, bytes], bytes]:
-    return lambda name, content: edit(content.decode()).encode() if name == "modelDescription.xml" else content
 
 
 def damaged(path: Path, member: str, damage: Callable[[bytes], bytes]) -> Path:

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import os
 import re
-import zipfile
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -20,16 +18,7 @@ from cosim.cli import main
 from cosim.config.messages import display_path
 from cosim.fmu.build import platform_folder
 
-Rewrite = Callable[[str, bytes], bytes | None]  # (member, content) -> new content, None drops it
-
-
-def rewritten(source: Path, target: Path, rewrite: Rewrite) -> Path:
-    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as new:
-        for name in old.namelist():
-            content = rewrite(name, old.read(name))
-            if content is not None:
-                new.writestr(name, content)
-    return target
+from fmu_archives import rewritten
 
 
 def garbage_binary(source: Path, target: Path) -> Path:

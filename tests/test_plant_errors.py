@@ -9,7 +9,6 @@ import logging
 import re
 import tempfile
 import zipfile
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -20,23 +19,7 @@ from cosim.plant.plant import open_plant
 from cosim.plant.ports import PortBinding, PortMap
 from cosim.plant.solver import SolverSettings
 
-Rewrite = Callable[[str, bytes], bytes | None]  # (member name, content) -> new content, None drops it
-
-
-def rewritten(source: Path, target: Path, rewrite: Rewrite) -> Path:
-    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as new:
-        for name in old.namelist():
-            content = rewrite(name, old.read(name))
-            if content is not None:
-                new.writestr(name, content)
-    return target
-
-
-def xml_edit(edit: Callable[[str], str]) -> Rewrite:
-    def rewrite(name: str, content: bytes) -> bytes:
-        return edit(content.decode()).encode() if name == "modelDescription.xml" else content
-
-    return rewrite
+from fmu_archives import rewritten, xml_edit
 
 
 def opened(path: Path, **kwargs):
