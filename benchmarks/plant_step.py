@@ -1,9 +1,11 @@
 """Cost of one vessel macro step (h = 0.1 s) against the cost of the bare FMI calls that step
-makes: the same ctypes functions with the same arguments, as many times, in the same order,
-and no arithmetic. Model exchange (RK4, 1 sub-step): setReal(inputs), the sub-step's calls
-(rk4_kernel.py), getReal(outputs); co-simulation: setReal, doStep, getReal (the FMU's own RK4
-inside doStep is in both). Both are timed in the same run, interleaved in rounds so that load
-from other processes hits both alike; the medians and their ratio are printed. Goal: ratio <= 2.
+makes: the same functions with the same arguments, as many times, in the same order, called
+through ctypes, and no arithmetic. Model exchange (RK4, 1 sub-step): setReal(inputs), the
+sub-step's calls, getReal(outputs), which the plant makes from C in one call (rk4_kernel.py,
+_rk4.c), so there the step costs less than its calls through ctypes (ratio below 1);
+co-simulation: setReal, doStep, getReal through ctypes in both (the FMU's own RK4 inside doStep
+is in both). Both are timed in the same run, interleaved in rounds so that load from other
+processes hits both alike; the medians and their ratio are printed. Goal: ratio <= 2.
 
 FMI 1.0 has one FMU per interface (vessel3dof-fmi1me.fmu, vessel3dof-fmi1cs.fmu); its exported
 functions carry the model identifier, and model exchange always needs completedIntegratorStep.
@@ -36,7 +38,8 @@ PORTS = {"vessel3dof": (VESSEL_INPUTS, VESSEL_OUTPUTS), "otter": (("X_cmd", "Y_c
 
 
 def bare_me_calls(plant: Plant) -> tuple[Callable[[], None], int]:
-    """One model-exchange macro step's FMI calls without the plant, and how many they are."""
+    """One model-exchange macro step's FMI calls without the plant, in _rk4.c's order, and how
+    many they are."""
     access = plant._access  # the benchmark needs the very functions and buffers the plant uses
     raw, c = access.raw, access.c
     get_d, set_t, set_x, completed = raw.get_derivatives, raw.set_time, raw.set_states, raw.completed_step

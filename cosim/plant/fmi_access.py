@@ -4,7 +4,8 @@ fmpy's FMU1Model/FMU2Model/FMU3Model and FMU1Slave/FMU2Slave/FMU3Slave load the 
 instantiate and set up; every FMI status is checked here and turned into an FmuError that
 carries the FMU's own last log message. For the calls made many times per macro step this
 module also exposes the raw ctypes function pointers (no argtypes, so no per-call conversion)
-together with preallocated arguments: the integrators call them directly.
+together with preallocated arguments: the integrators call them directly, or from C
+(rk4_kernel.py) by their addresses.
 
 FMI 1.0 is mapped onto the FMI 2 shape the integrators and events.py expect: its exported
 names carry the modelIdentifier (``<id>_fmiGetReal``), it has no event or continuous-time
@@ -103,8 +104,8 @@ class FmiAccess(ABC):
     version: int
     _classes: dict[str, type]
     _me_names: dict[str, str]
-    _set_real_name: str
-    _get_real_name: str
+    set_real_name: str  # the FMI functions the ports are set and got with, named in errors
+    get_real_name: str
 
     def __init__(self, description: FmuDescription, instance_name: str) -> None:
         self.description = description
@@ -144,8 +145,8 @@ class FmiAccess(ABC):
         finally:
             os.chdir(cwd)
         dll = self.fmu.dll
-        self.set_real_raw: RawFunction = dll[self._symbol(self._set_real_name)]
-        self.get_real_raw: RawFunction = dll[self._symbol(self._get_real_name)]
+        self.set_real_raw: RawFunction = dll[self._symbol(self.set_real_name)]
+        self.get_real_raw: RawFunction = dll[self._symbol(self.get_real_name)]
         nx = description.state_count if self.kind == "me" else 0
         nz = description.event_indicator_count if self.kind == "me" else 0
         self.nx, self.nz = nx, nz
@@ -332,8 +333,8 @@ class Fmi2Access(FmiAccess):
         "get_event_indicators": "fmi2GetEventIndicators",
         "completed_step": "fmi2CompletedIntegratorStep",
     }
-    _set_real_name = "fmi2SetReal"
-    _get_real_name = "fmi2GetReal"
+    set_real_name = "fmi2SetReal"
+    get_real_name = "fmi2GetReal"
 
     def __init__(self, description: FmuDescription, instance_name: str) -> None:
         super().__init__(description, instance_name)
@@ -410,8 +411,8 @@ class Fmi3Access(FmiAccess):
         "get_event_indicators": "fmi3GetEventIndicators",
         "completed_step": "fmi3CompletedIntegratorStep",
     }
-    _set_real_name = "fmi3SetFloat64"
-    _get_real_name = "fmi3GetFloat64"
+    set_real_name = "fmi3SetFloat64"
+    get_real_name = "fmi3GetFloat64"
 
     def __init__(self, description: FmuDescription, instance_name: str) -> None:
         super().__init__(description, instance_name)
@@ -504,8 +505,8 @@ class Fmi1Access(FmiAccess):
         "get_event_indicators": "fmiGetEventIndicators",
         "completed_step": "fmiCompletedIntegratorStep",
     }
-    _set_real_name = "fmiSetReal"
-    _get_real_name = "fmiGetReal"
+    set_real_name = "fmiSetReal"
+    get_real_name = "fmiGetReal"
 
     def __init__(self, description: FmuDescription, instance_name: str) -> None:
         super().__init__(description, instance_name)

@@ -2,8 +2,8 @@
 
 Deterministic: the same state, inputs and step give the same bits. Two paths:
 
-- plain (no event indicators, no pending time event): rk4_kernel's straight-line sub-step on
-  raw FMI calls and preallocated buffers;
+- plain (no event indicators, no pending time event): rk4_kernel's C sub-step, with one
+  sub-step per macro step the whole macro step (inputs, sub-step, outputs) in one C call;
 - with events: sub-steps are shortened to land exactly on time events; after each sub-step a
   domain change of an event indicator is located by re-integrating from the sub-step's start
   (see events.locate_state_event); step events come from completedIntegratorStep.
@@ -14,27 +14,42 @@ Both paths leave the FMU at the macro step's end in continuous-time mode.
 from __future__ import annotations
 
 from collections.abc import Callable
+from ctypes import c_double
 
 from cosim.errors import FmuError
+from cosim.plant._rk4 import EVENT
 from cosim.plant.events import MAX_EVENTS_PER_STEP, crossed, handle_event, locate_state_event, termination
-from cosim.plant.fmi_access import FmiAccess
-from cosim.plant.rk4_kernel import plain_substep
+from cosim.plant.fmi_access import FmiAccess, RealBlock
+from cosim.plant.rk4_kernel import plain_kernel, raise_failure
 from cosim.plant.solver import SolverSettings
 
 
 class Rk4Stepper:
     """Integrates the FMU with RK4, ``substeps`` equal sub-steps per macro step."""
 
-    def __init__(self, access: FmiAccess, spec: SolverSettings, next_time_event: float | None) -> None:
+    def __init__(
+        self, access: FmiAccess, spec: SolverSettings, next_time_event: float | None,
+        inputs: RealBlock, outputs: RealBlock,
+    ) -> None:
         self.access = access
         self.substeps = spec.substeps
         self.event_tolerance = spec.event_tolerance
         self.next_time_event = next_time_event
-        self.x = list(access.x)  # states at the FMU's current time
+        self._states = (c_double * access.nx)(*access.x)  # states at the FMU's current time
         self.z = list(access.z)  # event indicators there: the domains a crossing is judged from
-        self._substep = plain_substep(access)
-        self._enter, self._terminate = access.enter_flag, access.terminate_flag
+        self._inputs, self._outputs = inputs, outputs
+        self._kernel = plain_kernel(access, self._states, inputs, outputs)
+        self._terminate = access.terminate_flag
         self._one_plain_substep = not access.nz and self.substeps == 1
+
+    @property
+    def x(self) -> list[float]:
+        """The states at the FMU's current time; the C sub-step starts from them and moves them."""
+        return self._states[:]
+
+    @x.setter
+    def x(self, states: list[float]) -> None:
+        self._states[:] = states
 
     # -- stepping --------------------------------------------------------------------
 
@@ -43,15 +58,24 @@ class Rk4Stepper:
         mode (it sets discrete inputs), then the event iteration."""
         self._event_at(in_event_mode)
 
+    def step(self, t0: float, t1: float) -> None:
+        """Set the inputs, integrate from ``t0`` (the FMU's current time) to ``t1``, get the
+        outputs: where nothing can happen between them, in one C call."""
+        due = self.next_time_event
+        if self._one_plain_substep and (due is None or due > t1):
+            result = self._kernel.step(t0, t1)
+            if result:
+                self._stopped(result, t1)
+                self.access.read_reals(self._outputs)
+        else:
+            self.access.write_reals(self._inputs)
+            self.advance(t0, t1)
+            self.access.read_reals(self._outputs)
+
     def advance(self, t0: float, t1: float) -> None:
         """Integrate from ``t0`` (the FMU's current time) to ``t1`` with the inputs held."""
         due = self.next_time_event
-        no_time_event = due is None or due > t1
-        if no_time_event and self._one_plain_substep:
-            self.x = self._substep(self.x, t0, t1)
-            if self._enter.value or self._terminate.value:
-                self._step_event(t1)
-        elif no_time_event and not self.access.nz:
+        if (due is None or due > t1) and not self.access.nz:
             self._advance_plain(t0, t1)
         else:
             self._advance_with_events(t0, t1, 0, t0)
@@ -62,19 +86,22 @@ class Rk4Stepper:
         return t1 if i == n - 1 else t0 + (i + 1) * ((t1 - t0) / n)
 
     def _advance_plain(self, t0: float, t1: float) -> None:
-        substep, enter, terminate = self._substep, self._enter, self._terminate
-        x0 = self.x
+        substep = self._kernel.substep
         ta = t0
         for i in range(self.substeps):
             tb = self._grid(t0, t1, i)
-            x0 = substep(x0, ta, tb)
+            result = substep(ta, tb)
             ta = tb
-            if enter.value or terminate.value:
-                self.x = x0
-                self._step_event(tb)
+            if result:
+                self._stopped(result, tb)
                 self._advance_with_events(t0, t1, i + 1, tb)
                 return
-        self.x = x0
+
+    def _stopped(self, result: int, t: float) -> None:
+        """The C sub-step ending at ``t`` stopped: an FMI call failed, or an event is due."""
+        if result != EVENT:
+            raise_failure(self.access, result)
+        self._step_event(t)
 
     def _step_event(self, t: float) -> None:
         """completedIntegratorStep asked for event mode (or to terminate) at ``t``."""

@@ -154,6 +154,10 @@ class Plant:
             self._write_inputs = _write_nothing  # event_mode_inputs writes them all
             advance = _writing_first(event_mode_inputs, advance)
         self._advance = advance
+        # where nothing goes between them, RK4 sets the inputs, advances and gets the outputs in one call
+        self._whole_step: Callable[[float, float], None] | None = None
+        if isinstance(stepper, Rk4Stepper) and not self._unwatched_states and event_mode_inputs is None:
+            self._whole_step = stepper.step
         self._closed = False
         self._failure: FmuError | None = None
         self._unusable = False  # closed or failed: checked on every step, so one flag
@@ -216,11 +220,14 @@ class Plant:
         t1 = origin + (k + 1) * h if origin + k * h == t else t + h
         if t1 > self._stop_time:
             t1 = self._to_stop_time(t1)
-        access = self._access
+        whole_step = self._whole_step
         try:
-            self._write_inputs(self._in_block)
-            self._advance(now, t1)
-            access.read_reals(self._out_block)
+            if whole_step is not None:
+                whole_step(now, t1)
+            else:
+                self._write_inputs(self._in_block)
+                self._advance(now, t1)
+                self._access.read_reals(self._out_block)
             if not isfinite(sum(self._out_doubles)):
                 self._check_outputs(t1)
         except FmuError as failure:
@@ -365,7 +372,7 @@ def open_plant(
         event_mode_inputs = None
         if description.kind == "me" and any(discrete):
             event_mode_inputs = _EventModeInputs(access, in_ports.block, discrete)
-        stepper = _stepper(description, access, solver, start_time, in_ports.block)
+        stepper = _stepper(description, access, solver, start_time, in_ports.block, out_ports.block)
         if event_mode_inputs is not None:
             event_mode_inputs.stepper = stepper  # type: ignore[assignment]
         plant = Plant(
@@ -399,11 +406,12 @@ def _states(description: FmuDescription) -> list[tuple[int | None, str]]:
 
 
 def _stepper(
-    description: FmuDescription, access: FmiAccess, solver: SolverSettings, start_time: float, inputs: RealBlock
+    description: FmuDescription, access: FmiAccess, solver: SolverSettings, start_time: float,
+    inputs: RealBlock, outputs: RealBlock,
 ) -> Stepper:
     if description.kind == "cs":
         return CsStepper(access)
     next_time_event = event_iteration(access)  # the FMU leaves initialization in event mode
     if solver.method == "rk4":
-        return Rk4Stepper(access, solver, next_time_event)
+        return Rk4Stepper(access, solver, next_time_event, inputs, outputs)
     return CvodeStepper(access, solver, start_time, next_time_event, inputs)

@@ -1,105 +1,56 @@
-"""The hot path: one RK4 sub-step of an FMU without events, as straight-line Python.
+"""The hot path: RK4 on an FMU without events (no event indicators, no time event due), in C.
 
-Per sub-step it makes the FMI calls RK4 needs and no others (k1 needs only getDerivatives:
-the FMU is already at the sub-step's start): 4 getDerivatives, 2 setTime, 4
-setContinuousStates, and completedIntegratorStep unless the FMU declares it unneeded.
-The arithmetic is on Python floats, written out per state: for a handful of states a loop
-(comprehension or numpy call) costs more than the arithmetic itself. The source is generated
-for the FMU's number of states, once; it reads the derivatives by unpacking a memoryview and
-writes states with struct.pack_into, the cheapest conversions between a C buffer and Python
-floats measured here. Plain IEEE float arithmetic (no BLAS, no fused multiply-add) also keeps
-results the same on every machine.
+Through ctypes each FMI call costs 0.4-0.8 us, most of a macro step; _rk4.c makes them from
+C, a whole macro step (setReal of the inputs, one sub-step, getReal of the outputs) in one
+call from Python. Per sub-step it makes the FMI calls RK4 needs and no others (k1 needs only
+getDerivatives: the FMU is already at the sub-step's start): 4 getDerivatives, 2 setTime, 4
+setContinuousStates, and completedIntegratorStep unless the FMU declares it unneeded. Its
+arithmetic is that of the event path in me_rk4.py (``a + hh*k`` per stage,
+``a + h6*(k1 + 2*(k2 + k3) + k4)`` at the end), term by term and compiled without fused
+multiply-adds, so both paths give the same bits, on every machine.
 
-The formulas (``a + hh*k`` per stage, ``a + h6*(k1 + 2*(k2 + k3) + k4)`` at the end) are the
-ones the event-handling path in me_rk4.py uses, so both paths give the same bits.
+This module binds a kernel to one FMU instance, once: the addresses of its functions and of
+the buffers fmi_access.py gives them. A kernel's result is 0, EVENT (completedIntegratorStep
+asked for event mode or to terminate), or a failed call, raised here as FmiAccess.check would.
 """
 
 from __future__ import annotations
 
-import struct
-from collections.abc import Callable, Sequence
-from functools import cache
+from ctypes import Array, addressof, c_double, c_void_p, cast
+from typing import NoReturn
 
-from cosim.plant.fmi_access import FmiAccess
-
-Substep = Callable[[Sequence[float], float, float], tuple[float, ...]]
+from cosim.plant._rk4 import CALLS, Kernel
+from cosim.plant.fmi_access import FmiAccess, RawFunction, RealBlock
 
 
-def _names(prefix: str, n: int) -> list[str]:
-    return [f"{prefix}{i}" for i in range(n)]
+def _address(function: RawFunction) -> int:
+    return cast(function, c_void_p).value or 0
 
 
-def _call(expression: str, role: str) -> list[str]:
-    return [f"    s = {expression}", "    if s:", f"        check(s, names[{role!r}])"]
+def _block(function: RawFunction, block: RealBlock) -> tuple[int, int, int, int]:
+    return _address(function), addressof(block.vrs), block.n.value, addressof(block.values)
 
 
-@cache
-def _source(nx: int, completed_step: bool) -> str:
-    a, p, q, r, w = (_names(letter, nx) for letter in "apqrw")
-
-    def target(names: list[str]) -> str:
-        return "[" + ", ".join(names) + "]"
-
-    def stage(step: str, k: list[str]) -> str:
-        return "    pack(xb, 0, " + ", ".join(f"{ai} + {step} * {ki}" for ai, ki in zip(a, k)) + ")"
-
-    b = _names("b", nx)
-    final = [f"    {bi} = {ai} + h6 * ({pi} + 2.0 * ({qi} + {ri}) + {wi})" for bi, ai, pi, qi, ri, wi in zip(b, a, p, q, r, w)]
-    lines = [
-        "def substep(x0, ta, tb):",
-        "    h = tb - ta",
-        "    hh = 0.5 * h",
-        *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(a)} = x0",
-        f"    {target(p)} = derivatives",
-        "    tm.value = ta + hh",
-        *_call("set_t(c, tm)", "set_time"),
-        stage("hh", p),
-        *_call("set_x(c, xb, nx)", "set_states"),
-        *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(q)} = derivatives",
-        stage("hh", q),
-        *_call("set_x(c, xb, nx)", "set_states"),
-        *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(r)} = derivatives",
-        "    tm.value = tb",
-        *_call("set_t(c, tm)", "set_time"),
-        stage("h", r),
-        *_call("set_x(c, xb, nx)", "set_states"),
-        *_call("get_d(c, db, nx)", "get_derivatives"),
-        f"    {target(w)} = derivatives",
-        "    h6 = h / 6.0",
-        *final,
-        "    pack(xb, 0, " + ", ".join(b) + ")",
-        *_call("set_x(c, xb, nx)", "set_states"),
-        *(_call("completed(c, *completed_args)", "completed_step") if completed_step else []),
-        "    return (" + "".join(f"{bi}, " for bi in b) + ")",
-    ]
-    return "\n".join(lines) + "\n"
-
-
-def plain_substep(access: FmiAccess) -> Substep:
-    """``substep(x0, ta, tb) -> x1`` (a tuple): one RK4 step of the FMU from (ta, x0), where
-    it must be, to tb, leaving it there. Afterwards ``access.enter_flag`` and
-    ``access.terminate_flag`` hold what completedIntegratorStep said."""
+def plain_kernel(access: FmiAccess, states: Array[c_double], inputs: RealBlock, outputs: RealBlock) -> Kernel:
+    """The kernel of an instantiated model-exchange FMU. ``states`` holds the states at the
+    FMU's current time: each sub-step starts from them and leaves its result there."""
     raw = access.raw
-    namespace = {
-        "c": access.c,
-        "get_d": raw.get_derivatives,
-        "set_t": raw.set_time,
-        "set_x": raw.set_states,
-        "completed": raw.completed_step,
-        "completed_args": access.completed_args,
-        "tm": access.time,
-        "xb": access.x,
-        "db": access.dx,
-        "derivatives": memoryview(access.dx).cast("B").cast("d"),
-        "pack": struct.Struct(f"@{access.nx}d").pack_into,
-        "nx": access.nx_c,
-        "check": access.check,
-        "names": raw.names,
-    }
-    source = _source(access.nx, access.description.needs_completed_step)
-    code = compile(source, f"<rk4 substep, {access.nx} states>", "exec")
-    exec(code, namespace)
-    return namespace["substep"]
+    completed = _address(raw.completed_step) if access.description.needs_completed_step else 0
+    return Kernel(
+        access.version,
+        access.c.value,
+        (_address(raw.set_time), _address(raw.set_states), _address(raw.get_derivatives), completed),
+        (addressof(access.enter_flag), addressof(access.terminate_flag)),
+        (addressof(states), addressof(access.x), addressof(access.dx), addressof(access.time)),
+        access.nx,
+        _block(access.set_real_raw, inputs),
+        _block(access.get_real_raw, outputs),
+        (access, states, inputs, outputs),  # the kernel points into these
+    )
+
+
+def raise_failure(access: FmiAccess, result: int) -> NoReturn:
+    """The FmuError of the FMI call a kernel's ``result`` (neither 0 nor EVENT) names."""
+    role = CALLS[(result & 7) - 1]
+    names = {**access.raw.names, "set_inputs": access.set_real_name, "get_outputs": access.get_real_name}
+    raise access.error(names[role], result >> 3)
