@@ -1,11 +1,40 @@
-"""Compiled modules of the project; everything else is in pyproject.toml."""
+"""Compiled parts of the project, built by `pip install` with the machine's C compiler;
+everything else is in pyproject.toml.
 
+-ffp-contract=off everywhere: no fused multiply-adds, so compiled arithmetic gives the bits of
+the Python it replaces, on every machine.
+"""
+
+from mypyc.build import mypycify
 from setuptools import Extension, setup
 
+STRICT_FLOATS = ["-ffp-contract=off"]
+
 # The plant's hot path in one C call: the plain RK4 macro step of a model-exchange FMU.
-# -ffp-contract=off: no fused multiply-adds, so the arithmetic gives the Python path's bits.
 PLANT_EXTENSIONS = [
-    Extension("cosim.plant._rk4", ["cosim/plant/_rk4.c"], extra_compile_args=["-ffp-contract=off", "-O2"]),
+    Extension("cosim.plant._rk4", ["cosim/plant/_rk4.c"], extra_compile_args=[*STRICT_FLOATS, "-O2"]),
 ]
 
-setup(ext_modules=PLANT_EXTENSIONS)
+# What every vessel runs at every tick, compiled by mypyc from its Python source, which stays
+# the one definition (a source edited since is run as source: agents/compiled.py).
+COMPILED_MODULES = [
+    "agents/cpf/law.py",
+    "agents/paths.py",
+    "agents/vessel_agent.py",
+    "agents/records.py",
+    "cosim/transport/protocol.py",
+    "cosim/transport/lockstep.py",
+    "cosim/transport/inprocess.py",
+    "cosim/transport/links.py",
+    "cosim/transport/frames.py",
+]
+
+
+def compiled_modules() -> list[Extension]:
+    extensions = mypycify(COMPILED_MODULES, opt_level="3", separate=True)
+    for extension in extensions:
+        extension.extra_compile_args = [*extension.extra_compile_args, *STRICT_FLOATS]
+    return extensions
+
+
+setup(ext_modules=[*PLANT_EXTENSIONS, *compiled_modules()])

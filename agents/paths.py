@@ -174,8 +174,8 @@ class PathSequence(DesiredPath):
         ) else None
 
     def _segment_point(self, index: int, local_gamma: float) -> PathFloats:
-        x, y, psi, *derivatives = self.segments[index].evaluate_flat(local_gamma)
-        return (x, y, psi + self._offsets[index], *derivatives)
+        x, y, psi, d1x, d1y, d1p, d2x, d2y, d2p = self.segments[index].evaluate_flat(local_gamma)
+        return (x, y, psi + self._offsets[index], d1x, d1y, d1p, d2x, d2y, d2p)
 
     @staticmethod
     def _end_pose(point: PathFloats) -> tuple[float, float, float, float, float]:
@@ -225,6 +225,6 @@ def lawnmower(
         arc = Arc(center, radius, start_angle=psi - side * math.pi / 2, sweep=side * math.pi)
         segments.append(arc)
         arc_end, _, _ = arc.evaluate(arc.length)
-        segments.append(Line(arc_end[:2], psi + side * math.pi, leg_length))
+        segments.append(Line(arc_end[:2].tolist(), psi + side * math.pi, leg_length))
         side = -side
     return PathSequence(segments)

@@ -48,6 +48,19 @@ def timed(function: Callable[..., Any], total: list[float]) -> Callable[..., Any
     return call
 
 
+class Timed:
+    """An agent's law or plant with some of its methods timed into `total`, the rest passed on
+    (compiled classes take no new attributes, so the wrapping is around the object)."""
+
+    def __init__(self, inner: Any, methods: tuple[str, ...], total: list[float]) -> None:
+        self._inner = inner
+        for name in methods:
+            setattr(self, name, timed(getattr(inner, name), total))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._inner, name)
+
+
 def loop(plan: RunPlan, folder: Path, mode: str) -> tuple[float, float, float]:
     """(loop wall time, time in the laws, time in the plants) of one run; `mode` is "log",
     "discard" or "split" (discard, laws and plants timed)."""
@@ -55,9 +68,8 @@ def loop(plan: RunPlan, folder: Path, mode: str) -> tuple[float, float, float]:
     law_time, plant_time = [0.0], [0.0]
     if mode == "split":
         for agent in agents:
-            agent.law.control = timed(agent.law.control, law_time)
-            agent.law.advance = timed(agent.law.advance, law_time)
-            agent.plant.step = timed(agent.plant.step, plant_time)
+            agent.law = Timed(agent.law, ("control", "advance"), law_time)
+            agent.plant = Timed(agent.plant, ("step",), plant_time)
     try:
         transport = InProcessTransport(agents, plan.links)
         if mode == "log":

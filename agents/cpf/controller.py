@@ -35,7 +35,7 @@ import math
 from array import array
 from collections.abc import Sequence
 
-from agents.cpf.law import CpfGains, CpfLaw, HeldPlant, lyapunov_V3
+from agents.cpf.law import CpfGains, CpfLaw, HeldPlant, Rates, lyapunov_V3
 from agents.cpf.settings import CpfVesselSettings, EvaluationTruth, NeighbourData
 from agents.paths import DesiredPath
 
@@ -119,7 +119,7 @@ class CpfController:
         # The truth V3 compares the estimates with, in one tuple: (u_c, v_c, phi_u (4)).
         self._truth_values = None if truth is None else (*truth.current, *truth.phi_u)
         # What `control` saw, for `advance`: the held plant sample, the neighbours' xi_j, c_dot.
-        self._held: tuple[HeldPlant, list[float], list[float]] | None = None
+        self._held: tuple[HeldPlant, list[float], Rates] | None = None
         self._xi_sent: float | None = None  # own xi of the last message: the exchange's instant
         self._xi_history = array("d")  # own xi of every message, one per tick (for aged xi_j)
         self._ages: list[int] | None = None  # ages of the neighbour messages, in runs with links

@@ -78,11 +78,17 @@ class CpfGains:
             object.__setattr__(self, name, _positive(f"CPF gain {name}", getattr(self, name)))
 
 
+# The controller state's rates c_dot, in c's order.
+Rates = tuple[float, float, float, float, float, float, float, float]
+# phi_hat: the estimates of X_|u|u, Y_uv, Y_ur, N_|r|r.
+PhiHat = tuple[float, float, float, float]
+
+
 class CpfTerms(NamedTuple):
     """Everything the law computes at one instant, as plain floats."""
 
     tau: tuple[float, float, float]
-    c_dot: list[float]
+    c_dot: Rates
     z1: tuple[float, float, float]
     z2: tuple[float, float, float]
     alpha: tuple[float, float, float]
@@ -93,9 +99,6 @@ class CpfTerms(NamedTuple):
     pi: tuple[float, float, float, float]
     eta_d: tuple[float, float, float]
 
-
-# CpfTerms(*fields) without the NamedTuple's Python-level __new__ (a frame per law call).
-_new_terms = tuple.__new__
 
 # The plant sample of one tick as the law reads it: (x, y, psi, u, v, r, cos psi, sin psi,
 # |u|u, u v, u r, |r|r), the last four being Phi_u's non-zero entries. Made once per tick by
@@ -112,14 +115,16 @@ class CpfLaw:
         self.gains = gains
         self.model = model
         self.v_d = self.R * gains.v_L
-        # Plain floats for the per-component arithmetic of `_law`, in one tuple: it is unpacked
-        # once per call, cheaper than an attribute per constant.
-        self._constants = (
-            *gains.K1.tolist(), model.m_u, model.m_v, model.I_r, self.v_d, *gains.Sigma[:2].tolist(),
-            *gains.Gamma.tolist(), self.R, gains.d, gains.b, gains.e / self.R,
-        )
-        self._force_constants = (*gains.K2.tolist(), model.X_u, model.N_r)
-        self._path_at = path.evaluate_flat
+        # Plain float attributes for the per-component arithmetic of `_law`: compiled (mypyc),
+        # each is read straight from the object, with no boxing.
+        K1, K2, Sigma, Gamma = (tuple(float(g) for g in gain.tolist()) for gain in (gains.K1, gains.K2, gains.Sigma, gains.Gamma))
+        self._K1u, self._K1v, self._K1r = K1
+        self._K2u, self._K2v, self._K2r = K2
+        self._Su, self._Sv = Sigma[0], Sigma[1]
+        self._G0, self._G1, self._G2, self._G3 = Gamma
+        self._m_u, self._m_v, self._I_r = float(model.m_u), float(model.m_v), float(model.I_r)
+        self._X_u, self._N_r = float(model.X_u), float(model.N_r)
+        self._d, self._b, self._e_over_R = gains.d, gains.b, gains.e / self.R
 
     @staticmethod
     def hold(x: float, y: float, psi: float, u: float, v: float, r: float) -> HeldPlant:
@@ -134,7 +139,9 @@ class CpfLaw:
     def terms_held(self, held: HeldPlant, c: Sequence[float], neighbour_xi: Sequence[float]) -> CpfTerms:
         """`terms` at a plant sample already held by `hold`; c a sequence of 8 floats."""
         gamma, gamma_dot, a, b, p0, p1, p2, p3 = c
-        return self._law(held, gamma, gamma_dot, a, b, neighbour_xi, (p0, p1, p2, p3))
+        terms = self._law(held, gamma, gamma_dot, a, b, neighbour_xi, (p0, p1, p2, p3))[1]
+        assert terms is not None  # phi_hat given: the whole law
+        return terms
 
     def integrate(
         self,
@@ -164,13 +171,13 @@ class CpfLaw:
         g1, gd1, a1, b1, f01, f11, f21, f31 = c_dot
         g2, gd2, a2, b2, f02, f12, f22, f32 = law(
             held, g + half * g1, gd + half * gd1, a + half * a1, b + half * b1, neighbour_xi, None
-        )
+        )[0]
         g3, gd3, a3, b3, f03, f13, f23, f33 = law(
             held, g + half * g2, gd + half * gd2, a + half * a2, b + half * b2, neighbour_xi, None
-        )
+        )[0]
         g4, gd4, a4, b4, f04, f14, f24, f34 = law(
             held, g + h * g3, gd + h * gd3, a + h * a3, b + h * b3, neighbour_xi, None
-        )
+        )[0]
         return [
             g + sixth * (g1 + 2.0 * g2 + 2.0 * g3 + g4),
             gd + sixth * (gd1 + 2.0 * gd2 + 2.0 * gd3 + gd4),
@@ -190,18 +197,20 @@ class CpfLaw:
         a: float,
         b: float,
         neighbour_xi: Sequence[float],
-        phi_hat: Sequence[float] | None,
-    ) -> CpfTerms | list[float]:
+        phi_hat: PhiHat | None,
+    ) -> tuple[Rates, CpfTerms | None]:
         """Sections 5 and 6 written out per component (J, S, C, Phi expanded by hand), at
-        c = (gamma, gamma_dot, nu_c_hat = (a, b), phi_hat). With phi_hat None it stops at c_dot
-        (what the RK4 stages need): phi_hat enters only tau.
+        c = (gamma, gamma_dot, nu_c_hat = (a, b), phi_hat): (c_dot, the whole law). With
+        phi_hat None it stops at c_dot (what the RK4 stages need; phi_hat enters only tau).
 
         Plain floats, one name per component: the law runs for every vessel at every RK4
-        stage, and numpy's per-call overhead on 3-vectors would cost several times the arithmetic.
+        stage, and numpy's per-call overhead on 3-vectors would cost several times the
+        arithmetic; compiled by mypyc, every local is an unboxed C double.
         """
-        K1u, K1v, K1r, m_u, m_v, I_r, v_d, Su, Sv, G0, G1, G2, G3, R, d, b_gain, e_over_R = self._constants
+        K1u, K1v, K1r, m_u, m_v, I_r = self._K1u, self._K1v, self._K1r, self._m_u, self._m_v, self._I_r
+        v_d, R, Su, Sv = self.v_d, self.R, self._Su, self._Sv
         x, y, psi, u, v, r, cs, sn, uu, uv, ur, rr = held  # uu = |u|u, uv = u v, ur = u r, rr = |r|r
-        xd, yd, psid, d1x, d1y, d1p, d2x, d2y, d2p = self._path_at(gamma)  # eta_d, eta_d', eta_d''
+        xd, yd, psid, d1x, d1y, d1p, d2x, d2y, d2p = self.path.evaluate_flat(gamma)  # eta_d, eta_d', eta_d''
 
         # z1 = J^T (eta - eta_d), heading difference wrapped into (-pi, pi] (agents.paths.wrap_angle,
         # inlined) (J^T w = (c w0 + s w1, -s w0 + c w1, w2)).
@@ -233,28 +242,28 @@ class CpfLaw:
         disagreement = 0.0
         for xi_j in neighbour_xi:
             disagreement += xi - xi_j
-        u_coop = -d * mu - b_gain * zeta - e_over_R * disagreement
+        u_coop = -self._d * mu - self._b * zeta - self._e_over_R * disagreement
         # c_dot = (gamma_dot, u, nu_c_hat_dot, phi_hat_dot = Gamma pi).
-        c_dot = [gamma_dot, u_coop, na, nb, G0 * pi0, G1 * pi1, G2 * pi2, G3 * pi3]
+        c_dot = (gamma_dot, u_coop, na, nb, self._G0 * pi0, self._G1 * pi1, self._G2 * pi2, self._G3 * pi3)
         if phi_hat is None:
-            return c_dot
+            return c_dot, None
 
         # sigma = -K1 (nu_r - r S z1 + J^T nu_c_hat) + r S drift - J^T nu_c_hat_dot, S w = (-w1, w0, 0).
         sigma_u = -K1u * (u + r * z1v + cs * a + sn * b) - r * drift_v - (cs * na + sn * nb)
         sigma_v = -K1v * (v - r * z1u - sn * a + cs * b) + r * drift_u - (-sn * na + cs * nb)
         sigma_r = -K1r * r
         # tau = -z1 - K2 z2 + C nu_r - Phi_k phi_k - Phi_u phi_hat + M (sigma + alpha^gamma v_d).
-        K2u, K2v, K2r, X_u, N_r = self._force_constants
+        K2u, K2v, K2r, X_u, N_r = self._K2u, self._K2v, self._K2r, self._X_u, self._N_r
         ph0, ph1, ph2, ph3 = phi_hat
         tau = (
             -z1u - K2u * z2u - m_v * r * v - X_u * u - uu * ph0 + m_u * (sigma_u + ag_u * v_d),
             -z1v - K2v * z2v + m_u * r * u - uv * ph1 - ur * ph2 + m_v * (sigma_v + ag_v * v_d),
             -z1r - K2r * z2r - N_r * r - rr * ph3 + I_r * (sigma_r + ag_r * v_d),
         )
-        return _new_terms(CpfTerms, (
+        return c_dot, CpfTerms(
             tau, c_dot, (z1u, z1v, z1r), (z2u, z2v, z2r), (alpha_u, alpha_v, alpha_r),
             xi, zeta, mu, (rho0, rho1, z1r + K1r * Mz2r), (pi0, pi1, pi2, pi3), (xd, yd, psid),
-        ))
+        )
 
 
 def lyapunov_V3(

@@ -70,11 +70,12 @@ class AgentCycle:
     def step(self, tick: int) -> bytes:
         """The record of `tick`, from every in-neighbour's message of that tick (with link
         models: the newest each has delivered by then, and its age)."""
-        if self._out is None:
-            return self.agent.step(tick, self.inbox.take(tick))
-        held = self.inbox.take(tick)
-        inbox = {source: h.payload for source, h in held.items()}
-        return self.agent.step(tick, inbox, {source: h.age for source, h in held.items()})
+        inbox = self.inbox
+        if isinstance(inbox, TickInbox):
+            return self.agent.step(tick, inbox.take(tick))
+        held = inbox.take(tick)
+        payloads = {source: h.payload for source, h in held.items()}
+        return self.agent.step(tick, payloads, {source: h.age for source, h in held.items()})
 
     def finish(self, tick: int) -> bytes:
         """After tick `tick`'s record is out: advance over the tick, then the framed message of
