@@ -18,7 +18,7 @@ import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 import numpy as np
 
@@ -26,8 +26,9 @@ from agents.cpf.model import NominalModel
 from agents.errors import ControllerSettingsError
 from agents.paths import DesiredPath
 
-_PI = math.pi
-_TWO_PI = 2 * math.pi
+# Final: compiled, both are constants in the code, not module lookups.
+_PI: Final = math.pi
+_TWO_PI: Final = 2 * math.pi
 
 
 def _diagonal(name: str, value: Sequence[float], size: int) -> np.ndarray:
@@ -162,20 +163,19 @@ class CpfLaw:
         stages carry only (gamma, gamma_dot, nu_c_hat): c_dot does not depend on phi_hat, which
         enters tau alone.
         """
-        law = self._law
         half = 0.5 * h
         sixth = h / 6.0
-        # Written out per component: a comprehension over zip() of the eight would cost more
-        # than its arithmetic. Each component is c + h/6 (k1 + 2 k2 + 2 k3 + k4).
+        # Written out per component, each c + h/6 (k1 + 2 k2 + 2 k3 + k4); self._law called
+        # directly, as compiled that is a native call (a bound method in a local is a Python one).
         g, gd, a, b, f0, f1, f2, f3 = c
         g1, gd1, a1, b1, f01, f11, f21, f31 = c_dot
-        g2, gd2, a2, b2, f02, f12, f22, f32 = law(
+        g2, gd2, a2, b2, f02, f12, f22, f32 = self._law(
             held, g + half * g1, gd + half * gd1, a + half * a1, b + half * b1, neighbour_xi, None
         )[0]
-        g3, gd3, a3, b3, f03, f13, f23, f33 = law(
+        g3, gd3, a3, b3, f03, f13, f23, f33 = self._law(
             held, g + half * g2, gd + half * gd2, a + half * a2, b + half * b2, neighbour_xi, None
         )[0]
-        g4, gd4, a4, b4, f04, f14, f24, f34 = law(
+        g4, gd4, a4, b4, f04, f14, f24, f34 = self._law(
             held, g + h * g3, gd + h * gd3, a + h * a3, b + h * b3, neighbour_xi, None
         )[0]
         return [
