@@ -38,20 +38,22 @@ class RunHistory:
         self._edge_fields = dict(edge_fields)
         extra = sum(self._edge_fields.values())
         stride = plan.message_size + extra
-        self._edge_extras = [rank * stride + plan.message_size + k for rank in range(len(plan.edges)) for k in range(extra)]
+        self._edge_extras = np.array(
+            [rank * stride + plan.message_size + k for rank in range(len(plan.edges)) for k in range(extra)], dtype=np.intp
+        )
         ticks = plan.ticks
         self._rows = np.empty((ticks, len(positions)))
         self._fleet = np.empty((ticks, sum(plan.fleet.fields.values())))
         self._edges = np.empty((ticks, len(self._edge_extras)))
         self.ticks = 0
 
-    def keep(self, tick: int, flat: bytes, fleet: Sequence[float], edges: Sequence[float]) -> None:
-        """Tick `tick`'s numbers: `flat` every record's bytes in vessel order, `fleet` the fleet's
+    def keep(self, tick: int, flat: np.ndarray, fleet: Sequence[float], edges: np.ndarray) -> None:
+        """Tick `tick`'s numbers: `flat` every record's values in vessel order, `fleet` the fleet's
         values, `edges` what the log gets for the edges (per edge its payload, then its fields)."""
-        self._rows[tick] = np.frombuffer(flat)[self._positions]  # faster than np.take(out=) on a row
+        self._rows[tick] = flat[self._positions]  # faster than np.take(out=) on a row
         self._fleet[tick] = fleet
-        if self._edge_extras:
-            self._edges[tick] = [edges[k] for k in self._edge_extras]
+        if len(self._edge_extras):
+            self._edges[tick] = edges[self._edge_extras]
         self.ticks = tick + 1
 
     def run_log(self, path: Path, run: dict[str, str], scenario_yaml: str, paths: Mapping[str, np.ndarray]) -> RunLog:

@@ -3,9 +3,10 @@ order, and keep what the run's metrics and figures need."""
 
 from __future__ import annotations
 
-import operator
 import struct
 from collections.abc import Callable, Mapping
+
+import numpy as np
 
 from agents.vessel_agent import SENT_FIELD, age_field, received_field
 from cosim.history import RunHistory
@@ -21,8 +22,9 @@ class StepRecorder:
 
     Records arrive as bytes in the plan's layouts; what each vessel received from each
     in-neighbour is split off into the edge traffic of the log. Every tick is on the critical
-    path of a co-simulated run, so a tick's records are unpacked once into one flat tuple, and
-    the fleet evaluator and the writer take their numbers from it by precomputed positions.
+    path of a co-simulated run, so a tick's records are joined once into one flat buffer: the
+    fleet evaluator takes its numbers from it unpacked into one tuple of floats, the writer and
+    the history theirs by one numpy gather each at precomputed positions, never a float apiece.
 
     With link models each edge's message also says whether its source sent the message of the
     tick (from the sender's record), whether that message reaches the receiver by the end of
@@ -60,7 +62,7 @@ class StepRecorder:
             positions += range(place.start, place.stop)
             if plan.links is not None:
                 positions += (where[source][SENT_FIELD].start, where[target][age_field(source)].start)
-        self._arrange = operator.itemgetter(*positions)
+        self._positions = np.array(positions, dtype=np.intp)
         self._links = None if plan.links is None else [plan.links.edge(a, b) for a, b in plan.edges]
         self._payload = plan.message_size
         self._final_tick = plan.scenario.steps
@@ -73,31 +75,32 @@ class StepRecorder:
                     raise ValueError(f"vessel {vessel.id}: record of {len(blob)} bytes at tick {tick}, "
                                      f"its layout has {vessel.layout.byte_size}")
         flat = b"".join(blobs)
-        values = self._unpack(flat)
-        arranged = self._arrange(values)
+        array = np.frombuffer(flat)
+        arranged = array[self._positions]
         split = self._vessel_length
         edges = arranged[split:]
         if self._links is not None:
             edges = self._with_drops(tick, edges)
-        fleet = self._evaluate_fleet(values)
+        fleet = self._evaluate_fleet(self._unpack(flat))
         self.writer.write_packed_step(tick, self.plan.time_of(tick), arranged[:split], fleet, edges)
-        self.history.keep(tick, flat, fleet, edges)
+        self.history.keep(tick, array, fleet, edges)
         self.ticks_done = tick + 1
         if self.on_step is not None:
             self.on_step(tick)
 
-    def _with_drops(self, tick: int, edges: tuple[float, ...]) -> list[float]:
+    def _with_drops(self, tick: int, edges: np.ndarray) -> np.ndarray:
         """Per edge (payload..., sent, age) to (payload..., sent, delivered, dropped, age)."""
         size = self._payload
-        stride = size + 2
-        out: list[float] = []
-        for rank, link in enumerate(self._links or ()):
-            start = rank * stride
-            out += edges[start : start + size]
-            if not edges[start + size]:
-                out += (0.0, 0.0, 0.0)  # nothing sent: nothing to lose
+        given = edges.reshape(-1, size + 2)
+        flags: list[tuple[float, float, float]] = []
+        for link, sent in zip(self._links or (), given[:, size].tolist()):
+            if not sent:
+                flags.append((0.0, 0.0, 0.0))  # nothing sent: nothing to lose
             else:
                 arrival = link.delivery(tick)
-                out += (1.0, 0.0, 1.0) if arrival is None else (1.0, float(arrival <= self._final_tick), 0.0)
-            out.append(edges[start + size + 1])
-        return out
+                flags.append((1.0, 0.0, 1.0) if arrival is None else (1.0, float(arrival <= self._final_tick), 0.0))
+        out = np.empty((len(given), size + 4))
+        out[:, :size] = given[:, :size]
+        out[:, size : size + 3] = np.reshape(flags, (len(given), 3))  # also for a run without edges
+        out[:, size + 3] = given[:, size + 1]
+        return out.ravel()

@@ -15,28 +15,62 @@ from typing import Any
 from google.protobuf import descriptor_pb2, descriptor_pool, json_format, message_factory, unknown_fields
 from mcap.reader import make_reader
 
-_ROS1MSG_LINE = re.compile(r"^(int64|float64)(?:\[(\d+)\])? ([A-Za-z][A-Za-z0-9_]*)$")
+_ROS1MSG_LINE = re.compile(r"^(int64|float64|[A-Za-z][A-Za-z0-9_]*/[A-Za-z][A-Za-z0-9_]*)(?:\[(\d+)\])? ([A-Za-z][A-Za-z0-9_]*)$")
+_SEPARATOR = re.compile(r"^=+$")
+
+
+def _ros1msg_types(schema: bytes) -> tuple[list[tuple[str, str, int]], dict[str, list[tuple[str, str, int]]]]:
+    """The top-level fields and every nested type's fields, (name, type, count) each, as ROS 1
+    concatenates a definition and its dependencies (`====` lines, then `MSG: <type>`)."""
+    sections = [[]]
+    for line in schema.decode().splitlines():
+        if _SEPARATOR.match(line.strip()):
+            sections.append([])
+        else:
+            sections[-1].append(line)
+    parsed = []
+    for lines in sections:
+        name, fields = None, []
+        for line in lines:
+            if line.startswith("MSG: "):
+                name = line[len("MSG: ") :].strip()
+                continue
+            line = line.split("#", 1)[0].strip()
+            if line:
+                match = _ROS1MSG_LINE.match(line)
+                assert match, f"unexpected ros1msg line {line!r}"
+                fields.append((match[3], match[1], int(match[2] or 0)))
+        parsed.append((name, fields))
+    (_, top), nested = parsed[0], dict(parsed[1:])
+    return top, nested
 
 
 def record_decoder(schema: bytes) -> Callable[[bytes], dict[str, Any]]:
-    """A decoder for the project's flat records: int64 and float64 scalars and fixed arrays."""
-    fields = []
-    for line in schema.decode().splitlines():
-        line = line.split("#", 1)[0].strip()
-        if line:
-            match = _ROS1MSG_LINE.match(line)
-            assert match, f"unexpected ros1msg line {line!r}"
-            fields.append((match[3], "q" if match[1] == "int64" else "d", int(match[2] or 0)))
-    layout = struct.Struct("<" + "".join(kind * max(count, 1) for _, kind, count in fields))
+    """A decoder for the project's flat records: int64 and float64 scalars and fixed arrays,
+    and nested messages of those (decoded as dicts)."""
+    top, nested = _ros1msg_types(schema)
+
+    def size(fields: list[tuple[str, str, int]]) -> int:
+        return sum(8 * max(count, 1) if kind in ("int64", "float64") else size(nested[kind]) for _, kind, count in fields)
+
+    def decode_fields(fields: list[tuple[str, str, int]], data: bytes, position: int) -> tuple[dict[str, Any], int]:
+        decoded: dict[str, Any] = {}
+        for name, kind, count in fields:
+            if kind in ("int64", "float64"):
+                code = "q" if kind == "int64" else "d"
+                values = struct.unpack_from(f"<{max(count, 1)}{code}", data, position)
+                decoded[name] = values[0] if count == 0 else list(values)
+                position += 8 * max(count, 1)
+            else:
+                assert count == 0, f"arrays of nested messages are not in the project's records: {name}"
+                decoded[name], position = decode_fields(nested[kind], data, position)
+        return decoded, position
+
+    expected = size(top)
 
     def decode(data: bytes) -> dict[str, Any]:
-        assert len(data) == layout.size, (len(data), layout.size)
-        values = layout.unpack(data)
-        decoded, position = {}, 0
-        for name, _, count in fields:
-            decoded[name] = values[position] if count == 0 else list(values[position : position + count])
-            position += max(count, 1)
-        return decoded
+        assert len(data) == expected, (len(data), expected)
+        return decode_fields(top, data, 0)[0]
 
     return decode
 

@@ -134,7 +134,7 @@ def test_a_live_run_serves_the_fleet_with_simulation_time(tmp_path: Path, transp
     # the same channels as the file
     served = {channel["topic"]: channel["schemaName"] for channel in channels}
     assert {"/tf", "/scene/paths", "/scene/vessels", "/fleet/cooperation", "/vessels/v1/record",
-            "/network/edge/v1/v2", "/run/realtime"} <= set(served)
+            "/network/edges", "/run/realtime"} <= set(served)
     assert served["/tf"] == "foxglove.FrameTransforms" and served["/vessels/v2/record"] == "cosim/VesselRecord"
     # every vessel's transform, at increasing simulation time, clocked by the server's time
     log_times = [log_time for log_time, _ in transforms]

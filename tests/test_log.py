@@ -21,6 +21,7 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from cosim.errors import CosimError
+from cosim.log import schemas
 from cosim.log.reader import load_run
 from cosim.log.writer import RunLogWriter, finish_on_signals
 
@@ -123,10 +124,7 @@ EXPECTED_SCHEMAS = {
     "/vessels/v1/record": "cosim/VesselRecord",
     "/vessels/v2/record": "cosim/VesselRecord",
     "/vessels/v3/record": "cosim/VesselRecord",
-    "/network/edge/v1/v2": "cosim/EdgeMessage",
-    "/network/edge/v2/v1": "cosim/EdgeMessage",
-    "/network/edge/v2/v3": "cosim/EdgeMessage",
-    "/network/edge/v3/v2": "cosim/EdgeMessage",
+    "/network/edges": "cosim/EdgeMessages",
 }
 
 
@@ -180,8 +178,9 @@ def test_record_schemas_name_every_field_in_order(run_file):
     record = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/vessels/v1/record")
     assert list(record) == ["tick", "t", *synthetic.VESSEL_FIELDS]
     assert len(record["tau"]) == 3 and isinstance(record["zeta"], float)
-    edge = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/network/edge/v2/v3")
-    assert list(edge) == ["tick", "tick_sent", "t", "value"]
+    edges = next(decoded for _, channel, _, decoded in raw_messages(run_file) if channel.topic == "/network/edges")
+    assert list(edges) == ["tick", "tick_sent", "t", "from_v1_to_v2", "from_v2_to_v1", "from_v2_to_v3", "from_v3_to_v2"]
+    assert list(edges["from_v2_to_v3"]) == ["value"]
 
 
 def test_transforms_move_hulls_locked_to_each_vessel_frame(run_file):
@@ -354,16 +353,16 @@ def test_a_stop_signal_finishes_the_file(tmp_path, stop_signal, returncode):
 
 
 class SignalOnRead(list):
-    """Values that send SIGTERM to this process the first time the writer reads one, i.e. in
-    the middle of writing a step."""
+    """Values that send SIGTERM to this process the first time the writer looks at them (their
+    length, checked first), i.e. in the middle of writing a step."""
 
     sent = False
 
-    def __getitem__(self, index):
+    def __len__(self):
         if not self.sent:
             self.sent = True
             os.kill(os.getpid(), signal.SIGTERM)
-        return super().__getitem__(index)
+        return super().__len__()
 
 
 def test_a_signal_inside_a_step_stops_the_run_after_that_step(tmp_path):
@@ -421,13 +420,13 @@ def test_a_step_that_fails_to_encode_writes_nothing_of_itself(tmp_path):
         t, *step = synthetic.step(1)
         vessels, fleet, edges, tick_sent = synthetic.packed_step(log, *step)
         vessels[-1] = Unwritable()  # v3's last field, encoded after v1's and v2's records
-        with pytest.raises(struct.error):
+        with pytest.raises(TypeError):
             log.write_packed_step(1, t, vessels, fleet, edges, tick_sent=tick_sent)
         write_step(log, 1, *synthetic.step(1))
     assert_steps_match(load_run(path), range(2))
-    # tick 1 once: 3 vessel records, /tf, the fleet record and 4 edge messages
+    # tick 1 once: 3 vessel records, /tf, the fleet record and the edges' message
     tick_1 = round(synthetic.step_time(1) * 1e9)
-    assert [message.log_time for _, _, message, _ in raw_messages(path)].count(tick_1) == 3 + 1 + 1 + 4
+    assert [message.log_time for _, _, message, _ in raw_messages(path)].count(tick_1) == 3 + 1 + 1 + 1
 
 
 def test_unreadable_files_name_the_file(tmp_path):
@@ -563,7 +562,7 @@ def test_packed_steps_write_every_number_exactly(tmp_path):
             write_step(log, tick, synthetic.step_time(tick), vessels, fleet, messages)
     assert by_packed.read_bytes() == by_dict.read_bytes()
 
-    per_step = len(synthetic.VESSEL_IDS) + 2 + len(edge_order)  # records, /tf, fleet, edges
+    per_step = len(synthetic.VESSEL_IDS) + 3  # records, /tf, fleet, edges
     written = [record for record in raw_records(by_packed) if record[0] not in ("/scene/paths", "/scene/vessels")]
     assert len(written) == per_step * len(steps)
     for tick, (vessels, fleet, edges) in enumerate(steps):
@@ -572,10 +571,8 @@ def test_packed_steps_write_every_number_exactly(tmp_path):
                     for v in synthetic.VESSEL_IDS]
         expected.append(("/tf", None))
         expected.append(("/fleet/cooperation", step_message((tick,), t, synthetic.FLEET_FIELDS, fleet)))
-        expected += [
-            (f"/network/edge/{source}/{destination}", step_message((tick, tick - 1), t, {"value": 1}, {"value": value}))
-            for (source, destination), value in zip(edge_order, edges)
-        ]
+        every_edge = {f"e{rank}": 1 for rank in range(len(edge_order))}
+        expected.append(("/network/edges", step_message((tick, tick - 1), t, every_edge, dict(zip(every_edge, edges)))))
         got = written[tick * per_step : (tick + 1) * per_step]
         log_time = round(t * 1e9)
         assert [(topic, lt, pt) for topic, lt, pt, _, _ in got] == [(topic, log_time, log_time) for topic, _ in expected], tick
@@ -722,3 +719,13 @@ def test_the_step_recorder_rejects_records_that_do_not_fit(tmp_path):
         assert recorder.ticks_done == 0
         recorder(0, records)  # nothing of the rejected tick was written: tick 0 still follows none
     assert load_run(tmp_path / "run.mcap").ticks.tolist() == [0]
+
+
+def test_every_edge_gets_a_ros1_field_name_of_its_own():
+    """The edges' record names each edge `from_<a>_to_<b>`: a ROS 1 name however the ids are
+    spelt, and never one name for two edges."""
+    layout = schemas.EdgesLayout((("v1", "v2"), ("p", "x_y"), ("p", "x_y_3"), ("p", "x-y")), 1)
+    assert layout.names == ("from_v1_to_v2", "from_p_to_x_y", "from_p_to_x_y_3", "from_p_to_x_y_3_3")
+    assert len(set(layout.names)) == len(layout.names)
+    assert all(re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name) for name in layout.names)
+    assert log_messages.record_decoder(layout.schema())(bytes(layout.dtype.itemsize))["from_p_to_x_y_3_3"] == {"value": 0.0}

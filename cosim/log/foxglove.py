@@ -9,8 +9,8 @@ in `/scene/vessels` (locked to the vessel frames, so written once), the desired 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
+from math import cos, isfinite, sin
 
 import numpy as np
 from foxglove.messages import (
@@ -66,15 +66,17 @@ def stamp(log_time_ns: int) -> Timestamp:
     return Timestamp(sec=sec, nsec=nsec)
 
 
-def frame_transforms(timestamp: Timestamp, parent: str, poses: Sequence[tuple[str, float, float, float]]) -> FrameTransforms:
+def frame_transforms(timestamp: Timestamp, parent: str, poses: Iterable[tuple[str, float, float, float]]) -> FrameTransforms:
     """Every vessel's frame of one step, (child frame, x, y, psi) each, rotated about z by psi.
+    The fields left at the schema's default of zero (z, the rotation's x and y) are not given:
+    each argument costs the step's hot path, and the message is the same.
 
     A pose that is not finite (a diverged run) has nothing to draw and no number the schema
     could carry: it is left out, and Foxglove keeps showing that vessel where it last was.
     """
     transforms = []
     for child, x, y, psi in poses:
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(psi)):
+        if not (isfinite(x) and isfinite(y) and isfinite(psi)):
             continue
         half = 0.5 * psi
         transforms.append(
@@ -82,8 +84,8 @@ def frame_transforms(timestamp: Timestamp, parent: str, poses: Sequence[tuple[st
                 timestamp=timestamp,
                 parent_frame_id=parent,
                 child_frame_id=child,
-                translation=Vector3(x=x, y=y, z=0.0),
-                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half)),
+                translation=Vector3(x=x, y=y),
+                rotation=Quaternion(z=sin(half), w=cos(half)),
             )
         )
     return FrameTransforms(transforms=transforms)

@@ -98,9 +98,7 @@ class _Collector:
 
 def _is_wanted(topic: str) -> bool:
     """The project's own channels; the Foxglove scene repeats what the records hold."""
-    return (
-        topic.startswith(("/vessels/", "/network/edge/")) or topic in (topics.FLEET_TOPIC, topics.EVENTS_TOPIC)
-    )
+    return topic.startswith("/vessels/") or topic in (topics.FLEET_TOPIC, topics.EDGES_TOPIC, topics.EVENTS_TOPIC)
 
 
 def _read_indexed(stream: BinaryIO, collector: _Collector) -> bool:
@@ -172,7 +170,7 @@ def _layout(collector: _Collector) -> _Layout:
         raise CosimError(f"{collector.path}: malformed 'layout' metadata ({error})") from error
 
 
-def _decode(path: Path, topic: str, messages: list[bytes], layout: schemas.RecordLayout) -> np.ndarray:
+def _decode(path: Path, topic: str, messages: list[bytes], layout: schemas.RecordLayout | schemas.EdgesLayout) -> np.ndarray:
     """A channel's messages as one structured array, checked to be whole records of `layout`."""
     dtype = layout.dtype
     if any(size != dtype.itemsize for size in map(len, messages)):
@@ -246,18 +244,19 @@ def _assemble(collector: _Collector, complete: bool) -> RunLog:
     fleet_kept = _at(fleet_rows, ticks)
     fleet = {name: _values(fleet_kept, name) for name in layout.fleet_fields}
 
-    edge_layout = schemas.edge_message(layout.edge_payload_length, layout.edge_fields)
+    # One record a step holds every edge's message; each edge gets its arrays of its own.
+    edges_layout = schemas.EdgesLayout(tuple(layout.edges), layout.edge_payload_length, layout.edge_fields)
+    rows = _decode(path, topics.EDGES_TOPIC, by_topic.get(topics.EDGES_TOPIC, []), edges_layout)
+    rows = rows[np.isin(rows["tick"], ticks)]
+    rows = rows[np.argsort(rows["tick"], kind="stable")]
     edges = {}
-    for edge in layout.edges:
-        topic = topics.edge_topic(*edge)
-        rows = _decode(path, topic, by_topic.get(topic, []), edge_layout)
-        rows = rows[np.isin(rows["tick"], ticks)]
-        rows = rows[np.argsort(rows["tick"], kind="stable")]
+    for rank, edge in enumerate(layout.edges):
+        messages = rows["edges"][:, rank]
         edges[edge] = {
             "tick": np.array(rows["tick"], dtype=np.int64),
             "t": _values(rows, "t"),
             "tick_sent": np.array(rows["tick_sent"], dtype=np.int64),
-        } | {name: _values(rows, name) for name in edge_layout.fields}
+        } | {name: _values(messages, name) for name in edges_layout.member.fields}
 
     try:
         drawn = orjson.loads(collector.paths_json) if collector.paths_json is not None else {}

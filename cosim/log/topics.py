@@ -8,15 +8,17 @@ from __future__ import annotations
 
 import re
 
+# 3: every edge's message of a step in one record on /network/edges (2: one channel per edge).
 # 2: written by the Foxglove SDK; the project's records flat binary (ros1msg schemas), the Foxglove
 # channels in protobuf, the drawn paths as an attachment. 1: everything JSON.
-FORMAT_VERSION = "2"
+FORMAT_VERSION = "3"
 
 WORLD_FRAME = "world"
 TF_TOPIC = "/tf"
 SCENE_VESSELS_TOPIC = "/scene/vessels"
 SCENE_PATHS_TOPIC = "/scene/paths"
 FLEET_TOPIC = "/fleet/cooperation"
+EDGES_TOPIC = "/network/edges"
 EVENTS_TOPIC = "/run/events"
 # The achieved real-time factor of a paced run (`--realtime`): wall-clock facts, so never part
 # of what the reader returns or of what two runs of one scenario are compared on.
@@ -41,7 +43,3 @@ def vessel_record_topic(vessel_id: str) -> str:
 
 def vessel_frame(vessel_id: str) -> str:
     return f"vessel_{vessel_id}"
-
-
-def edge_topic(source: str, destination: str) -> str:
-    return f"/network/edge/{source}/{destination}"

@@ -4,7 +4,8 @@ traffic, and Foxglove channels that show the fleet moving.
 Written by the Foxglove SDK's native MCAP writer, in a `foxglove.Context` of the writer's own
 (never the global one, so runs in one process never share a channel): the Foxglove channels
 with the SDK's typed messages (protobuf, the official schemas), the project's records as flat
-binary with ROS 1 schemas (`cosim.log.schemas`). With a `LiveView` every message also goes to its server.
+binary with ROS 1 schemas (`cosim.log.schemas`): a record per vessel, the fleet's, and one for
+every edge's message together. With a `LiveView` every message also goes to its server.
 
 Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks end only
 where a step ends (no size limit), and every `flush_every` steps the chunk is finished and
@@ -16,7 +17,6 @@ written).
 from __future__ import annotations
 
 import json
-import math
 import signal
 import struct
 import threading
@@ -31,8 +31,9 @@ from typing import Any
 import foxglove as sdk
 import numpy as np
 import orjson
-from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
+from foxglove.channels import LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+from foxglove.messages import FrameTransforms
 
 from cosim import __version__
 from cosim.errors import CosimError
@@ -76,15 +77,15 @@ class _StepChannels:
     records: list[Any]
     tf: Any
     fleet: Any
-    edges: list[Any]
+    edges: Any  # None in a run without edges
 
-    def log(self, log_time: int, records: list[bytes], transforms: Any, fleet: bytes, edges: list[bytes]) -> None:
+    def log(self, log_time: int, records: list[bytes], transforms: bytes, fleet: bytes, edges: bytes) -> None:
         for channel, record in zip(self.records, records):
             channel.log(record, log_time=log_time)
         self.tf.log(transforms, log_time=log_time)
         self.fleet.log(fleet, log_time=log_time)
-        for channel, message in zip(self.edges, edges):
-            channel.log(message, log_time=log_time)
+        if self.edges is not None:
+            self.edges.log(edges, log_time=log_time)
 
 
 class _Both:
@@ -152,15 +153,18 @@ class RunLogWriter:
             raise CosimError(f"{self.path}: a file is already there; choose another log path or remove it")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = open(self.path, "xb")  # noqa: SIM115 - open as long as the writer, closed by _finish
+            open(self.path, "xb").close()  # the path claimed here, with the OS's own reason if it cannot be
         except OSError as error:
             self._stop_live()
             raise CosimError(f"{self.path}: cannot create the run log ({error.strerror})") from error
         try:
             self._context = sdk.Context()
-            self._mcap = sdk.open_mcap(self._stream, context=self._context, writer_options=MCAPWriteOptions(**_OPTIONS))
+            # By path the SDK writes the file itself: through a Python stream every record a flush
+            # writes is a call into Python (some 40 % more a flush).
+            self._mcap = sdk.open_mcap(
+                self.path, allow_overwrite=True, context=self._context, writer_options=MCAPWriteOptions(**_OPTIONS)
+            )
         except BaseException:
-            self._stream.close()
             self._stop_live()
             raise
         try:
@@ -295,23 +299,30 @@ class RunLogWriter:
         return channel if self._live is None else _Both(channel, make(self._live.context))
 
     @staticmethod
-    def _record_channel(context: sdk.Context, topic: str, layout: schemas.RecordLayout) -> Any:
+    def _record_channel(context: sdk.Context, topic: str, layout: schemas.RecordLayout | schemas.EdgesLayout) -> Any:
         """The native channel behind `foxglove.Channel`: it logs bytes as they are, without the
         wrapper's checks for JSON and str (a third of the per-step cost of logging)."""
         schema = sdk.Schema(name=layout.name, encoding=schemas.SCHEMA_ENCODING, data=layout.schema())
         return sdk.Channel(topic, schema=schema, message_encoding=schemas.MESSAGE_ENCODING, context=context).base
 
+    @staticmethod
+    def _transforms_channel(context: sdk.Context) -> Any:
+        """/tf as the SDK's typed channel has it (its schema, protobuf), but logging the bytes of
+        the SDK's own `FrameTransforms.encode()`: half the typed channel's cost a message."""
+        schema = FrameTransforms.get_schema()
+        return sdk.Channel(topics.TF_TOPIC, schema=schema, message_encoding=schema.encoding, context=context).base
+
     def _step_channels(self, context: sdk.Context) -> _StepChannels:
         vessel_layout = schemas.vessel_record(self._vessel_fields, self._norm_fields)
-        edge_layout = schemas.edge_message(self._payload_length, self._edge_fields)
+        edges_layout = schemas.EdgesLayout(tuple(self._edge_list), self._payload_length, self._edge_fields)
         return _StepChannels(
             records=[
                 self._record_channel(context, topics.vessel_record_topic(vessel_id), vessel_layout)
                 for vessel_id in self._vessel_ids
             ],
-            tf=FrameTransformsChannel(topics.TF_TOPIC, context=context),
+            tf=self._transforms_channel(context),
             fleet=self._record_channel(context, topics.FLEET_TOPIC, schemas.fleet_record(self._fleet_fields)),
-            edges=[self._record_channel(context, topics.edge_topic(*edge), edge_layout) for edge in self._edge_list],
+            edges=self._record_channel(context, topics.EDGES_TOPIC, edges_layout) if self._edge_list else None,
         )
 
     def _static(self, make: Callable[[sdk.Context], Any], message: Any) -> None:
@@ -366,30 +377,24 @@ class RunLogWriter:
         self._live_steps = None if self._live is None else self._step_channels(self._live.context)
         self._events = self._channel(lambda c: LogChannel(topics.EVENTS_TOPIC, context=c))
 
-        # Per step: where each record starts in the packed values, the pose's places in it,
-        # and the spans of the fields whose norm is written.
-        self._pack_fleet = schemas.fleet_record(self._fleet_fields).packer.pack
-        self._record_starts = range(0, self._packed_lengths[0], self._record_length)
+        # Per step, in as few numpy calls as can be (each costs microseconds amid the SDK's work,
+        # whatever the fleet's size): the vessels' values as bytes at once, cut into the records
+        # after the head (tick, t) packed once; every norm of the fleet at once, the square root
+        # of one sum of squares per vessel and field (`np.add.reduceat`); the poses gathered at once.
+        starts = range(0, self._packed_lengths[0], self._record_length)
         offsets = _offsets(self._vessel_fields)
-        self._pose = tuple(offsets[name] for name in _POSE_FIELDS)
-        self._norm_spans = [(offsets[name], offsets[name] + self._vessel_fields[name]) for name in self._norm_fields]
+        norm_lengths = [self._vessel_fields[name] for name in self._norm_fields]
+        norm_places = [offsets[name] + k for name, size in zip(self._norm_fields, norm_lengths) for k in range(size)]
+        self._norm_index = np.array([o + place for o in starts for place in norm_places], dtype=np.intp)
+        norm_starts = list(accumulate(norm_lengths, initial=0))[:-1]
+        self._norm_starts = np.array([k * len(norm_places) + a for k in range(len(starts)) for a in norm_starts], dtype=np.intp)
+        self._pose_index = np.array([o + offsets[name] for o in starts for name in _POSE_FIELDS], dtype=np.intp)
+        values, norms = 8 * self._record_length, 8 * len(self._norm_fields)
+        self._record_cuts = [(k * values, (k + 1) * values, k * norms, (k + 1) * norms) for k in range(len(starts))]
         self._frames = [topics.vessel_frame(vessel_id) for vessel_id in self._vessel_ids]
-        # A record is (*counters, t, *values) as one little-endian struct (`RecordLayout.packer`),
-        # so its bytes are the counters and t packed once for the step, then its cut of every
-        # record's values packed at once: one struct.pack a step, not one a message with its
-        # arguments sliced out. Vessel records end with their norms, packed at once alike.
-        vessel_layout = schemas.vessel_record(self._vessel_fields, self._norm_fields)
-        edge_layout = schemas.edge_message(self._payload_length, self._edge_fields)
-        self._pack_vessel_head = struct.Struct(f"<{len(vessel_layout.counters)}qd").pack
-        self._pack_edge_head = struct.Struct(f"<{len(edge_layout.counters)}qd").pack
-        vessel_count, norm_count = len(self._vessel_ids), len(self._norm_spans)
-        self._pack_vessels = struct.Struct(f"<{self._packed_lengths[0]}d").pack
-        self._pack_norms = struct.Struct(f"<{vessel_count * norm_count}d").pack
-        self._pack_edges = struct.Struct(f"<{self._packed_lengths[2]}d").pack
-        self._norm_places = [(o + a, o + b) for o in self._record_starts for a, b in self._norm_spans]
-        values, norms, edge = 8 * self._record_length, 8 * norm_count, 8 * self._edge_stride
-        self._record_cuts = [(k * values, (k + 1) * values, k * norms, (k + 1) * norms) for k in range(vessel_count)]
-        self._edge_cuts = [(k * edge, (k + 1) * edge) for k in range(len(self._edge_list))]
+        self._pack_head = struct.Struct("<qd").pack
+        self._pack_fleet = schemas.fleet_record(self._fleet_fields).packer.pack
+        self._pack_edges_head = struct.Struct("<qqd").pack
         self._flush()
 
     # -- steps ------------------------------------------------------------------------------
@@ -403,12 +408,13 @@ class RunLogWriter:
         edges: Sequence[float],
         tick_sent: int | None = None,
     ) -> None:
-        """Log one lockstep step, given as flat sequences of floats (what the orchestrator
-        unpacks from the agents' records; no per-field dicts on the per-tick path): `vessels`
-        holds every vessel's record in `vessel_ids` order, each its `vessel_fields` in order;
-        `fleet` the `fleet_fields` in order; `edges` one payload per edge in `edges` order, all
-        sent at `tick_sent` (default `tick`). Written in a fixed order: per vessel its record,
-        every vessel's transform in one message, the fleet record, then the edge messages."""
+        """Log one lockstep step, given as flat float64 values (a numpy array as the orchestrator
+        gathers them from the agents' records, or any sequence of floats; no per-field dicts on
+        the per-tick path): `vessels` holds every vessel's record in `vessel_ids` order, each its
+        `vessel_fields` in order; `fleet` the `fleet_fields` in order; `edges` one payload (and
+        its `edge_fields`) per edge in `edges` order, all sent at `tick_sent` (default `tick`).
+        Written in a fixed order: per vessel its record, every vessel's transform in one
+        message, the fleet record, then every edge's message in one."""
         with self._one_step():
             self._write_packed_step(int(tick), float(t), vessels, fleet, edges, int(tick if tick_sent is None else tick_sent))
 
@@ -423,31 +429,32 @@ class RunLogWriter:
                 f" expected {lengths[0]}, {lengths[1]} and {lengths[2]}"
             )
         # Every message is encoded before any is logged, so a failure leaves no half step.
-        head = self._pack_vessel_head(tick, t)
-        values = self._pack_vessels(*vessels)
-        hypot = math.hypot
-        norms = self._pack_norms(*[hypot(*vessels[a:b]) for a, b in self._norm_places])
-        records = [head + values[a:b] + norms[c:d] for a, b, c, d in self._record_cuts]
+        values = np.asarray(vessels, dtype="<f8")
+        data = values.tobytes()
+        norms = b""
+        if self._norm_fields:
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's norm is inf or NaN, no warning
+                squares = values[self._norm_index]
+                squares *= squares
+                norms = np.sqrt(np.add.reduceat(squares, self._norm_starts)).tobytes()
+        head = self._pack_head(tick, t)
+        records = [head + data[a:b] + norms[c:d] for a, b, c, d in self._record_cuts]
         log_time = round(t * 1e9)
-        ix, iy, ipsi = self._pose
+        poses = values[self._pose_index].tolist()  # (x, y, psi) of every vessel in turn
         transforms = foxglove.frame_transforms(
-            foxglove.stamp(log_time),
-            topics.WORLD_FRAME,
-            [(frame, vessels[o + ix], vessels[o + iy], vessels[o + ipsi]) for frame, o in zip(self._frames, self._record_starts)],
-        )
+            foxglove.stamp(log_time), topics.WORLD_FRAME, zip(self._frames, poses[0::3], poses[1::3], poses[2::3])
+        ).encode()
         fleet_record = self._pack_fleet(tick, t, *fleet)
-        head = self._pack_edge_head(tick, tick_sent, t)
-        values = self._pack_edges(*edges)
-        edge_messages = [head + values[a:b] for a, b in self._edge_cuts]
+        edge_message = self._pack_edges_head(tick, tick_sent, t) + np.asarray(edges, dtype="<f8").tobytes()
 
-        self._file_steps.log(log_time, records, transforms, fleet_record, edge_messages)
+        self._file_steps.log(log_time, records, transforms, fleet_record, edge_message)
         self._last_tick = tick
         self._last_log_time = log_time
         self._steps_since_flush += 1
         if self._steps_since_flush >= self._flush_every:
             self._flush()
         if self._live_steps is not None and self._live is not None and self._live.due():
-            self._live_steps.log(log_time, records, transforms, fleet_record, edge_messages)
+            self._live_steps.log(log_time, records, transforms, fleet_record, edge_message)
             self._live.broadcast_time(log_time)
 
     def _check_step(self, caller: str, tick: int, t: float) -> None:
@@ -490,7 +497,6 @@ class RunLogWriter:
         try:
             self._mcap.close()
         finally:
-            self._stream.close()
             self._stop_live()
 
     def close(self) -> None:
