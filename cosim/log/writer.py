@@ -88,6 +88,24 @@ class _StepChannels:
             self.edges.log(edges, log_time=log_time)
 
 
+class _OneStep:
+    """The block of one step: a stop signal arriving inside waits for its end (a class, not a
+    generator context manager: it is entered every step)."""
+
+    __slots__ = ("_writer",)
+
+    def __init__(self, writer: RunLogWriter) -> None:
+        self._writer = writer
+
+    def __enter__(self) -> None:
+        self._writer._busy = True
+
+    def __exit__(self, kind: type[BaseException] | None, *rest: object) -> None:
+        self._writer._busy = False
+        if kind is None:
+            self._writer._raise_pending_stop()
+
+
 class _Both:
     """One channel of the file and its twin on the live server, logged together."""
 
@@ -141,6 +159,7 @@ class RunLogWriter:
             raise
         self._closed = False
         self._busy = False
+        self._step_guard = _OneStep(self)
         self._stop_signal: int | None = None
         self._stop_pending = False
         self._last_tick = -1
@@ -415,7 +434,7 @@ class RunLogWriter:
         its `edge_fields`) per edge in `edges` order, all sent at `tick_sent` (default `tick`).
         Written in a fixed order: per vessel its record, every vessel's transform in one
         message, the fleet record, then every edge's message in one."""
-        with self._one_step():
+        with self._step_guard:
             self._write_packed_step(int(tick), float(t), vessels, fleet, edges, int(tick if tick_sent is None else tick_sent))
 
     def _write_packed_step(
@@ -501,7 +520,7 @@ class RunLogWriter:
 
     def close(self) -> None:
         """Write the summary and footer; the file is then complete. Closing twice is harmless."""
-        with self._one_step():
+        with self._step_guard:
             self._finish()
 
     def __enter__(self) -> RunLogWriter:
@@ -531,16 +550,6 @@ class RunLogWriter:
         return f"run ended by {type(exc).__name__}: {exc}"
 
     # -- signals ----------------------------------------------------------------------------
-
-    @contextmanager
-    def _one_step(self) -> Iterator[None]:
-        """A stop signal arriving inside the block waits for its end, then stops the run."""
-        self._busy = True
-        try:
-            yield
-        finally:
-            self._busy = False
-        self._raise_pending_stop()
 
     def _on_stop_signal(self, signum: int) -> None:
         """Stop the run now, unless the writer is inside a step: then at the step's end, so
