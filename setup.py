@@ -27,6 +27,9 @@ COMPILED_MODULES = [
     "cosim/transport/inprocess.py",
     "cosim/transport/links.py",
     "cosim/transport/frames.py",
+    "cosim/transport/sources.py",
+    "cosim/transport/zenoh_session.py",
+    "cosim/transport/zenoh_agent.py",
 ]
 
 

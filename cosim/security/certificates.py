@@ -24,6 +24,7 @@ import stat
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 from cryptography import x509
 from cryptography.exceptions import InvalidSignature
@@ -42,6 +43,8 @@ LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
 _CLOCK_SKEW = dt.timedelta(minutes=5)  # certificates start a little in the past: machines' clocks differ
 _NAME = re.compile(r"[A-Za-z0-9_-]+")  # a participant's name: a vessel id or `orchestrator`
 _HOST = re.compile(r"(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*")
+
+_Extension = TypeVar("_Extension", bound=x509.ExtensionType)
 
 
 class CertificateError(CosimError):
@@ -323,7 +326,7 @@ class KeyFolder:
         return key
 
 
-def _extension(certificate: x509.Certificate, kind: type) -> object | None:
+def _extension(certificate: x509.Certificate, kind: type[_Extension]) -> _Extension | None:
     try:
         return certificate.extensions.get_extension_for_class(kind).value
     except x509.ExtensionNotFound:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
+from typing import NoReturn
 
 import zenoh
 
@@ -199,7 +200,7 @@ class _AgentLoop:
                     + (why if why else f"no liveliness from {', '.join(absent)}")
                 )
 
-    def _await_stop(self, timeout: float) -> None:
+    def _await_stop(self, timeout: float) -> NoReturn:
         """After the last tick: nothing more to compute; the orchestrator's stop ends the run."""
         self.where = (self.tick, Phase.CLOCK, ())
         deadline = time.monotonic() + timeout
