@@ -4,10 +4,10 @@ compiled only while it is the source as it is now.
 An engineer edits a control law and runs it again: without this the import system would keep
 loading the extension compiled from the old text, and the edit would silently do nothing. So
 a package calls `prefer_current_source` from its `__init__`: when any of its compiled modules
-is older than its `.py` file (or `AGENTS_FROM_SOURCE=1` is set, to step through a law in a
-debugger), every compiled module of that package is loaded from source instead, with one
-warning. All of them, because compiled modules check the classes they are given against each
-other's compiled classes.
+is older than its `.py` file (by more than an install takes), or `AGENTS_FROM_SOURCE=1` is set
+(to step through a law in a debugger), every compiled module of that package is loaded from
+source instead, with one warning for an edit. All of them, because compiled modules check the
+classes they are given against each other's compiled classes.
 """
 
 from __future__ import annotations
@@ -24,6 +24,11 @@ from pathlib import Path
 from types import ModuleType
 
 FROM_SOURCE_VARIABLE = "AGENTS_FROM_SOURCE"
+
+
+# How much newer than its extension a source must be to count as edited: a wheel's install
+# writes a module's files in no set order, within a second or so.
+EDITED_AFTER = 10.0  # s
 
 
 class CompiledSourceWarning(UserWarning):
@@ -49,7 +54,7 @@ def _is_stale(source: Path) -> bool:
         for suffix in importlib.machinery.EXTENSION_SUFFIXES
         if source.with_name(source.stem + suffix).is_file()
     ]
-    return any(extension.stat().st_mtime < source.stat().st_mtime for extension in built)
+    return any(extension.stat().st_mtime + EDITED_AFTER < source.stat().st_mtime for extension in built)
 
 
 class _SourceFinder(importlib.abc.MetaPathFinder):
