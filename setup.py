@@ -33,8 +33,13 @@ COMPILED_MODULES = [
 ]
 
 
+# The build sees no installed package (numpy, zenoh, ... are typed as Any): it runs before the
+# dependencies are installed, and must compile the same code whatever the environment holds.
+ISOLATED_TYPES = ["--no-site-packages", "--ignore-missing-imports"]
+
+
 def compiled_modules() -> list[Extension]:
-    extensions = mypycify(COMPILED_MODULES, opt_level="3", separate=True)
+    extensions = mypycify([*ISOLATED_TYPES, *COMPILED_MODULES], opt_level="3", separate=True)
     for extension in extensions:
         extension.extra_compile_args = [*extension.extra_compile_args, *STRICT_FLOATS]
     return extensions
