@@ -3,7 +3,6 @@ order, and keep what the run's metrics and figures need."""
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -23,8 +22,8 @@ class StepRecorder:
     Records arrive as bytes in the plan's layouts; what each vessel received from each
     in-neighbour is split off into the edge traffic of the log. Every tick is on the critical
     path of a co-simulated run, so a tick's records are joined once into one flat buffer: the
-    fleet evaluator takes its numbers from it unpacked into one tuple of floats, the writer and
-    the history theirs by one numpy gather each at precomputed positions, never a float apiece.
+    fleet evaluator reads its few numbers from it in place, the writer and the history take
+    theirs by one numpy gather each at precomputed positions, never a float apiece.
 
     With link models each edge's message also says whether its source sent the message of the
     tick (from the sender's record), whether that message reaches the receiver by the end of
@@ -39,7 +38,6 @@ class StepRecorder:
         self.on_step = on_step
         self.ticks_done = 0
         self._sizes = [v.layout.byte_size for v in plan.vessels]
-        self._unpack = struct.Struct(f"<{sum(self._sizes) // 8}d").unpack
         where: dict[str, dict[str, slice]] = {}
         start = 0
         for vessel in plan.vessels:
@@ -75,13 +73,13 @@ class StepRecorder:
                     raise ValueError(f"vessel {vessel.id}: record of {len(blob)} bytes at tick {tick}, "
                                      f"its layout has {vessel.layout.byte_size}")
         flat = b"".join(blobs)
-        array = np.frombuffer(flat)
+        array = np.frombuffer(flat, dtype="<f8")  # the records' layout: little-endian float64
         arranged = array[self._positions]
         split = self._vessel_length
         edges = arranged[split:]
         if self._links is not None:
             edges = self._with_drops(tick, edges)
-        fleet = self._evaluate_fleet(self._unpack(flat))
+        fleet = self._evaluate_fleet(array.data)  # read in place: Python floats, no copy of the tick
         self.writer.write_packed_step(tick, self.plan.time_of(tick), arranged[:split], fleet, edges)
         self.history.keep(tick, array, fleet, edges)
         self.ticks_done = tick + 1
