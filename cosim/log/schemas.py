@@ -120,6 +120,7 @@ class EdgesLayout:
     payload_length: int
     extra: Mapping[str, int] = field(default_factory=dict)
     name: ClassVar[str] = EDGES_NAME
+    counters: ClassVar[tuple[str, ...]] = ("tick", "tick_sent")
 
     @property
     def member(self) -> RecordLayout:
@@ -150,7 +151,7 @@ class EdgesLayout:
     def dtype(self) -> np.dtype:
         """One step's record as a numpy record; `edges` holds the per-edge records in edge order."""
         edges = ("edges", self.member.values_dtype, (len(self.edges),))
-        return np.dtype([("tick", "<i8"), ("tick_sent", "<i8"), ("t", "<f8"), edges])
+        return np.dtype([*((name, "<i8") for name in self.counters), ("t", "<f8"), edges])
 
     def schema(self) -> bytes:
         """The ros1msg definition, the nested type after it as ROS 1 concatenates dependencies."""

@@ -411,9 +411,10 @@ class RunLogWriter:
         values, norms = 8 * self._record_length, 8 * len(self._norm_fields)
         self._record_cuts = [(k * values, (k + 1) * values, k * norms, (k + 1) * norms) for k in range(len(starts))]
         self._frames = [topics.vessel_frame(vessel_id) for vessel_id in self._vessel_ids]
-        self._pack_head = struct.Struct("<qd").pack
+        vessel_counters = schemas.vessel_record(self._vessel_fields, self._norm_fields).counters
+        self._pack_head = struct.Struct(f"<{len(vessel_counters)}qd").pack
         self._pack_fleet = schemas.fleet_record(self._fleet_fields).packer.pack
-        self._pack_edges_head = struct.Struct("<qqd").pack
+        self._pack_edges_head = struct.Struct(f"<{len(schemas.EdgesLayout.counters)}qd").pack
         self._flush()
 
     # -- steps ------------------------------------------------------------------------------
