@@ -10,9 +10,11 @@ from setuptools import Extension, setup
 
 STRICT_FLOATS = ["-ffp-contract=off"]
 
-# The plant's hot path in one C call: the plain RK4 macro step of a model-exchange FMU.
-PLANT_EXTENSIONS = [
+# Hot paths in one C call each: the plain RK4 macro step of a model-exchange FMU, and the
+# bytes of a logged step.
+C_EXTENSIONS = [
     Extension("cosim.plant._rk4", ["cosim/plant/_rk4.c"], extra_compile_args=[*STRICT_FLOATS, "-O2"]),
+    Extension("cosim.log._step", ["cosim/log/_step.c"], extra_compile_args=[*STRICT_FLOATS, "-O2"]),
 ]
 
 # What every vessel runs at every tick, compiled by mypyc from its Python source, which stays
@@ -45,4 +47,4 @@ def compiled_modules() -> list[Extension]:
     return extensions
 
 
-setup(ext_modules=[*PLANT_EXTENSIONS, *compiled_modules()])
+setup(ext_modules=[*C_EXTENSIONS, *compiled_modules()])

@@ -4,10 +4,11 @@
 - old: JSON records and JSON Foxglove messages through the pure-Python `mcap` writer (format 1,
   what the log was before the Foxglove SDK);
 - JSON through the SDK: the same JSON bytes on the SDK's native MCAP writer, the Foxglove
-  transforms as the SDK's typed protobuf message;
+  transforms as the SDK's typed protobuf message (built from its classes);
 - ROS 1 flat through the SDK: `RunLogWriter` as the run uses it (the step's values as the
   recorder hands them over, numpy arrays; every record a row of one array, little-endian
-  int64/float64 with a ros1msg schema, every edge's message in one record; the transforms protobuf).
+  int64/float64 with a ros1msg schema, every edge's message in one record; the transforms protobuf,
+  encoded in C as the SDK encodes it).
 
 Reading: the old file by the `mcap` reader and orjson into arrays, the new one by `load_run`
 (one numpy view per channel). Every figure is the best of three in this process.
@@ -28,10 +29,10 @@ import numpy as np
 import orjson
 from foxglove.channels import FrameTransformsChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from cosim.log import foxglove
 from cosim.log.reader import load_run
 from cosim.log.writer import RunLogWriter
 
@@ -111,6 +112,17 @@ def write_old(path: Path, steps: list[Step]) -> float:
     return time.perf_counter() - start
 
 
+def sdk_transforms(log_time: int, parent: str, poses: list[tuple[str, float, float, float]]) -> FrameTransforms:
+    """Every vessel's frame as the SDK's typed message: three native objects per vessel."""
+    sec, nsec = divmod(log_time, 1_000_000_000)
+    stamp = Timestamp(sec=sec, nsec=nsec)
+    return FrameTransforms(transforms=[
+        FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child, translation=Vector3(x=x, y=y),
+                       rotation=Quaternion(z=math.sin(0.5 * psi), w=math.cos(0.5 * psi)))
+        for child, x, y, psi in poses
+    ])
+
+
 def write_json_sdk(path: Path, steps: list[Step]) -> float:
     start = time.perf_counter()
     context = sdk.Context()
@@ -126,7 +138,7 @@ def write_json_sdk(path: Path, steps: list[Step]) -> float:
             for channel, data in zip(channels, payloads):
                 channel.log(data, log_time=log_time)
             poses = [(f"vessel_{v}", vessels[o], vessels[o + 1], vessels[o + 2]) for v, o in zip(VESSELS, range(0, len(vessels), RECORD))]
-            tf.log(foxglove.frame_transforms(foxglove.stamp(log_time), "world", poses), log_time=log_time)
+            tf.log(sdk_transforms(log_time, "world", poses), log_time=log_time)
             if tick % FLUSH_EVERY == FLUSH_EVERY - 1:
                 writer.flush()
     return time.perf_counter() - start

@@ -1,5 +1,7 @@
 """Foxglove's well-known messages of a run, built from the SDK's typed classes (`foxglove.messages`),
 so each one conforms to the official schema by construction (the SDK encodes them as protobuf).
+The one Foxglove message of every step, /tf, is encoded in C instead (`cosim/log/_step.c`), as
+the SDK's encoder writes it.
 
 Frames: `world` is the inertial frame with z up; vessel `i` has frame `vessel_<i>`, rotated
 about z by its heading `psi`, so body x points along the bow. The hull outline and label live
@@ -10,14 +12,11 @@ in `/scene/vessels` (locked to the vessel frames, so written once), the desired 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from math import cos, isfinite, sin
 
 import numpy as np
 from foxglove.messages import (
     Color,
     Duration,
-    FrameTransform,
-    FrameTransforms,
     LinePrimitive,
     LinePrimitiveLineType,
     Log,
@@ -64,31 +63,6 @@ def stamp(log_time_ns: int) -> Timestamp:
     """Foxglove time {sec, nsec} of a log time in integer nanoseconds."""
     sec, nsec = divmod(log_time_ns, 1_000_000_000)
     return Timestamp(sec=sec, nsec=nsec)
-
-
-def frame_transforms(timestamp: Timestamp, parent: str, poses: Iterable[tuple[str, float, float, float]]) -> FrameTransforms:
-    """Every vessel's frame of one step, (child frame, x, y, psi) each, rotated about z by psi.
-    The fields left at the schema's default of zero (z, the rotation's x and y) are not given:
-    each argument costs the step's hot path, and the message is the same.
-
-    A pose that is not finite (a diverged run) has nothing to draw and no number the schema
-    could carry: it is left out, and Foxglove keeps showing that vessel where it last was.
-    """
-    transforms = []
-    for child, x, y, psi in poses:
-        if not (isfinite(x) and isfinite(y) and isfinite(psi)):
-            continue
-        half = 0.5 * psi
-        transforms.append(
-            FrameTransform(
-                timestamp=timestamp,
-                parent_frame_id=parent,
-                child_frame_id=child,
-                translation=Vector3(x=x, y=y),
-                rotation=Quaternion(z=sin(half), w=cos(half)),
-            )
-        )
-    return FrameTransforms(transforms=transforms)
 
 
 def _line(

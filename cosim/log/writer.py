@@ -3,7 +3,8 @@ traffic, and Foxglove channels that show the fleet moving.
 
 Written by the Foxglove SDK's native MCAP writer, in a `foxglove.Context` of the writer's own
 (never the global one, so runs in one process never share a channel): the Foxglove channels
-with the SDK's typed messages (protobuf, the official schemas), the project's records as flat
+with the SDK's typed messages and schemas (protobuf, the official schemas; /tf, every step,
+encoded in C as the SDK's encoder does, `cosim/log/_step.c`), the project's records as flat
 binary with ROS 1 schemas (`cosim.log.schemas`): a record per vessel, the fleet's, and one for
 every edge's message together. With a `LiveView` every message also goes to its server.
 
@@ -38,6 +39,7 @@ from foxglove.messages import FrameTransforms
 from cosim import __version__
 from cosim.errors import CosimError
 from cosim.log import foxglove, schemas, topics
+from cosim.log._step import StepBytes
 from cosim.log.live import LiveView
 
 LIBRARY = f"cosim-fleet {__version__}"
@@ -326,8 +328,8 @@ class RunLogWriter:
 
     @staticmethod
     def _transforms_channel(context: sdk.Context) -> Any:
-        """/tf as the SDK's typed channel has it (its schema, protobuf), but logging the bytes of
-        the SDK's own `FrameTransforms.encode()`: half the typed channel's cost a message."""
+        """/tf as the SDK's typed channel has it (its schema, protobuf), logging the bytes
+        `StepBytes.transforms` encodes as the SDK's `FrameTransforms.encode()` does."""
         schema = FrameTransforms.get_schema()
         return sdk.Channel(topics.TF_TOPIC, schema=schema, message_encoding=schema.encoding, context=context).base
 
@@ -396,21 +398,17 @@ class RunLogWriter:
         self._live_steps = None if self._live is None else self._step_channels(self._live.context)
         self._events = self._channel(lambda c: LogChannel(topics.EVENTS_TOPIC, context=c))
 
-        # Per step, in as few numpy calls as can be (each costs microseconds amid the SDK's work,
-        # whatever the fleet's size): the vessels' values as bytes at once, cut into the records
-        # after the head (tick, t) packed once; every norm of the fleet at once, the square root
-        # of one sum of squares per vessel and field (`np.add.reduceat`); the poses gathered at once.
-        starts = range(0, self._packed_lengths[0], self._record_length)
+        # Per step, the records and /tf in one C call each (cosim/log/_step.c), from the
+        # vessels' values as the recorder gathered them.
         offsets = _offsets(self._vessel_fields)
-        norm_lengths = [self._vessel_fields[name] for name in self._norm_fields]
-        norm_places = [offsets[name] + k for name, size in zip(self._norm_fields, norm_lengths) for k in range(size)]
-        self._norm_index = np.array([o + place for o in starts for place in norm_places], dtype=np.intp)
-        norm_starts = list(accumulate(norm_lengths, initial=0))[:-1]
-        self._norm_starts = np.array([k * len(norm_places) + a for k in range(len(starts)) for a in norm_starts], dtype=np.intp)
-        self._pose_index = np.array([o + offsets[name] for o in starts for name in _POSE_FIELDS], dtype=np.intp)
-        values, norms = 8 * self._record_length, 8 * len(self._norm_fields)
-        self._record_cuts = [(k * values, (k + 1) * values, k * norms, (k + 1) * norms) for k in range(len(starts))]
-        self._frames = [topics.vessel_frame(vessel_id) for vessel_id in self._vessel_ids]
+        self._step_bytes = StepBytes(
+            vessels=len(self._vessel_ids),
+            record_length=self._record_length,
+            norms=tuple((offsets[name], self._vessel_fields[name]) for name in self._norm_fields),
+            pose=tuple(offsets[name] for name in _POSE_FIELDS),
+            parent=topics.WORLD_FRAME.encode(),
+            children=tuple(topics.vessel_frame(vessel_id).encode() for vessel_id in self._vessel_ids),
+        )
         vessel_counters = schemas.vessel_record(self._vessel_fields, self._norm_fields).counters
         self._pack_head = struct.Struct(f"<{len(vessel_counters)}qd").pack
         self._pack_fleet = schemas.fleet_record(self._fleet_fields).packer.pack
@@ -449,21 +447,10 @@ class RunLogWriter:
                 f" expected {lengths[0]}, {lengths[1]} and {lengths[2]}"
             )
         # Every message is encoded before any is logged, so a failure leaves no half step.
-        values = np.asarray(vessels, dtype="<f8")
-        data = values.tobytes()
-        norms = b""
-        if self._norm_fields:
-            with np.errstate(over="ignore", invalid="ignore"):  # a diverged run's norm is inf or NaN, no warning
-                squares = values[self._norm_index]
-                squares *= squares
-                norms = np.sqrt(np.add.reduceat(squares, self._norm_starts)).tobytes()
-        head = self._pack_head(tick, t)
-        records = [head + data[a:b] + norms[c:d] for a, b, c, d in self._record_cuts]
+        values = np.ascontiguousarray(vessels, dtype="<f8")
+        records = self._step_bytes.records(self._pack_head(tick, t), values)
         log_time = round(t * 1e9)
-        poses = values[self._pose_index].tolist()  # (x, y, psi) of every vessel in turn
-        transforms = foxglove.frame_transforms(
-            foxglove.stamp(log_time), topics.WORLD_FRAME, zip(self._frames, poses[0::3], poses[1::3], poses[2::3])
-        ).encode()
+        transforms = self._step_bytes.transforms(*divmod(log_time, 1_000_000_000), values)
         fleet_record = self._pack_fleet(tick, t, *fleet)
         edge_message = self._pack_edges_head(tick, tick_sent, t) + np.asarray(edges, dtype="<f8").tobytes()
 
