@@ -14,13 +14,18 @@ The co-simulation runs secure (`cosim run --transport zenoh`'s default: throw-aw
 orchestrator a TLS router with the run's access control, the agents its clients) and plain
 (`--insecure`: peers on loopback, no TLS), each timed in the same run; `--tls on|off` runs one.
 
-    python benchmarks/zenoh_run.py [--ticks 2000] [--tls both|on|off]
+On a shared 2-core machine one run of each swings by 20 % and more, and the CPU goal compares a
+difference of two such figures: `--rounds` runs every case that many times, interleaved (so a
+slow spell of the machine touches all of them), and reports the median of each figure.
+
+    python benchmarks/zenoh_run.py [--ticks 2000] [--tls both|on|off] [--rounds 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -60,40 +65,61 @@ def in_process(config: Path, ticks: int, folder: Path) -> TickMeter:
     return meter
 
 
+class Median:
+    """The median rate, CPU per tick and cores busy of several runs of one case."""
+
+    def __init__(self, meters: list[TickMeter]) -> None:
+        self.rates = sorted(meter.rate() for meter in meters)
+        self.cpu = statistics.median(meter.cpu_per_tick() for meter in meters)
+        self.rate = statistics.median(self.rates)
+        self.cores_busy = statistics.median(meter.cores_busy() for meter in meters)
+
+    def spread(self) -> str:
+        return "" if len(self.rates) < 2 else f" (runs {self.rates[0]:.0f}-{self.rates[-1]:.0f})"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--tls", choices=("both", "on", "off"), default="both",
                         help="the co-simulation over TLS with access control, plain, or both (default)")
+    parser.add_argument("--rounds", type=int, default=3, help="runs of every case, interleaved; medians reported")
     args = parser.parse_args()
     variants = {"both": (True, False), "on": (True,), "off": (False,)}[args.tls]
+    print(f"medians of {args.rounds} interleaved rounds, {args.ticks} ticks each")
     with tempfile.TemporaryDirectory() as folder:
         for config in (CONFIGS / "paper.yaml", CONFIGS / "ring8.yaml"):
-            runs = {}
-            for secure in variants:
-                runs[secure], edges = co_simulation(config, args.ticks, Path(folder), secure)
             n = len(load_scenario(config).vessels)
-            barrier = bare_barrier(n, edges, args.ticks, zenoh_mode="peer")
-            alone = in_process(config, args.ticks, Path(folder))
-            budget = barrier.cpu_per_tick() + 1.2 * alone.cpu_per_tick()
-            print(f"{config.name:12s} {n} agent processes; bare barrier (plain peers) {barrier.rate():6.0f} ticks/s, "
-                  f"CPU per tick {1e6 * barrier.cpu_per_tick():5.0f} us, cores busy {barrier.cores_busy():.2f} of {os.cpu_count()}")
+            meters: dict[str, list[TickMeter]] = {}
+            for round_ in range(args.rounds):
+                logs = Path(folder) / f"{config.stem}-{round_}"
+                logs.mkdir()
+                for secure in variants:
+                    run, edges = co_simulation(config, args.ticks, logs, secure)
+                    meters.setdefault(f"secure={secure}", []).append(run)
+                meters.setdefault("barrier", []).append(bare_barrier(n, edges, args.ticks, zenoh_mode="peer"))
+                meters.setdefault("alone", []).append(in_process(config, args.ticks, logs))
+            barrier, alone = Median(meters["barrier"]), Median(meters["alone"])
+            runs = {secure: Median(meters[f"secure={secure}"]) for secure in variants}
+            budget = barrier.cpu + 1.2 * alone.cpu
+            print(f"{config.name:12s} {n} agent processes; bare barrier (plain peers) {barrier.rate:6.0f} ticks/s{barrier.spread()}, "
+                  f"CPU per tick {1e6 * barrier.cpu:5.0f} us, cores busy {barrier.cores_busy:.2f} of {os.cpu_count()}")
             for secure, run in runs.items():
                 label = "TLS + ACL (router, clients)" if secure else "plain (peer mesh)"
                 print(
-                    f"{'':12s} co-simulation {label:28s} {run.rate():6.0f} ticks/s, ratio to barrier "
-                    f"{run.rate() / barrier.rate():5.1%} (goal >= 80 %); CPU per tick {1e6 * run.cpu_per_tick():5.0f} us; "
-                    f"cores busy {run.cores_busy():.2f}"
+                    f"{'':12s} co-simulation {label:28s} {run.rate:6.0f} ticks/s{run.spread()}, ratio to barrier "
+                    f"{run.rate / barrier.rate:5.1%} (goal >= 80 %); CPU per tick {1e6 * run.cpu:5.0f} us; "
+                    f"cores busy {run.cores_busy:.2f}"
                 )
                 print(
-                    f"{'':12s}   CPU per tick {1e6 * run.cpu_per_tick():5.0f} us against the barrier's plus 1.2x in process "
-                    f"({1e6 * barrier.cpu_per_tick():.0f} + 1.2 x {1e6 * alone.cpu_per_tick():.0f} = {1e6 * budget:.0f} us): "
-                    f"{'met' if run.cpu_per_tick() <= budget else 'not met'}; over the barrier "
-                    f"{(run.cpu_per_tick() - barrier.cpu_per_tick()) / alone.cpu_per_tick():.1f}x the in-process CPU"
+                    f"{'':12s}   CPU per tick {1e6 * run.cpu:5.0f} us against the barrier's plus 1.2x in process "
+                    f"({1e6 * barrier.cpu:.0f} + 1.2 x {1e6 * alone.cpu:.0f} = {1e6 * budget:.0f} us): "
+                    f"{'met' if run.cpu <= budget else 'not met'}; over the barrier "
+                    f"{(run.cpu - barrier.cpu) / alone.cpu:.1f}x the in-process CPU"
                 )
             if len(runs) == 2:
-                print(f"{'':12s} TLS costs {runs[True].cpu_per_tick() / runs[False].cpu_per_tick() - 1:+.1%} CPU per tick, "
-                      f"{runs[True].rate() / runs[False].rate() - 1:+.1%} rate")
+                print(f"{'':12s} TLS costs {runs[True].cpu / runs[False].cpu - 1:+.1%} CPU per tick, "
+                      f"{runs[True].rate / runs[False].rate - 1:+.1%} rate")
 
 
 if __name__ == "__main__":
