@@ -21,26 +21,32 @@ def _stat_fields(pid: str) -> list[str] | None:
     return text[text.rindex(")") + 2 :].split()  # after "pid (command) "
 
 
-def family_cpu_seconds() -> float:
-    """utime + stime of this process and of every live process whose parent it is."""
+def family_cpu_seconds() -> tuple[float, float]:
+    """utime + stime of this process, and of every live process whose parent it is."""
     me = str(os.getpid())
-    total = 0
+    own = children = 0
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
         fields = _stat_fields(entry)
-        if fields is not None and (entry == me or fields[1] == me):  # fields[1]: the parent's pid
-            total += int(fields[11]) + int(fields[12])  # utime, stime in clock ticks
-    return total / _TICKS_PER_SECOND
+        if fields is None:
+            continue
+        ticks = int(fields[11]) + int(fields[12])  # utime, stime in clock ticks
+        if entry == me:
+            own += ticks
+        elif fields[1] == me:  # fields[1]: the parent's pid
+            children += ticks
+    return own / _TICKS_PER_SECOND, children / _TICKS_PER_SECOND
 
 
 class TickMeter:
-    """Wall and family CPU time between the first and the last tick of a run."""
+    """Wall time and the family's CPU time (this process's own apart) between the first and
+    the last tick of a run."""
 
     def __init__(self, last_tick: int) -> None:
         self.last_tick = last_tick
-        self.first: tuple[float, float] | None = None
-        self.last: tuple[float, float] | None = None
+        self.first: tuple[float, tuple[float, float]] | None = None
+        self.last: tuple[float, tuple[float, float]] | None = None
 
     def __call__(self, tick: int, *_: object) -> None:
         if tick == 0:
@@ -55,15 +61,24 @@ class TickMeter:
 
     def cpu_per_tick(self) -> float:
         """CPU seconds all the run's processes spent per tick."""
-        (_, cpu0), (_, cpu1) = self._span()
-        return (cpu1 - cpu0) / self.last_tick
+        return self.own_cpu_per_tick() + self.children_cpu_per_tick()
+
+    def own_cpu_per_tick(self) -> float:
+        """CPU seconds this process (the orchestrator) spent per tick."""
+        (_, (own0, _)), (_, (own1, _)) = self._span()
+        return (own1 - own0) / self.last_tick
+
+    def children_cpu_per_tick(self) -> float:
+        """CPU seconds its child processes (the agents) spent per tick."""
+        (_, (_, children0)), (_, (_, children1)) = self._span()
+        return (children1 - children0) / self.last_tick
 
     def cores_busy(self) -> float:
         """How many cores the run's processes kept busy on average: near the machine's count,
         the rate is set by CPU time, not by message latency."""
         return self.cpu_per_tick() * self.rate()
 
-    def _span(self) -> tuple[tuple[float, float], tuple[float, float]]:
+    def _span(self) -> tuple[tuple[float, tuple[float, float]], tuple[float, tuple[float, float]]]:
         if self.first is None or self.last is None:
             raise RuntimeError("the run did not reach its first and last tick")
         return self.first, self.last

@@ -8,7 +8,8 @@ processes and the same graph, timed in the same run. Goal: at least 80 % of the 
 Beside the rates: the CPU time a tick costs all processes together, and how many cores they
 kept busy (near the machine's core count, CPU time and not message latency sets the rate). That
 CPU is set against the barrier's plus 1.2 times what the same ticks cost in one process (the
-in-process run timed in the same run): goal, the co-simulation's CPU per tick within it.
+in-process run timed in the same run): goal, the co-simulation's CPU per tick within it. Each
+CPU figure is split between the orchestrator's process and the agents' processes together.
 
 The co-simulation runs secure (`cosim run --transport zenoh`'s default: throw-away keys, the
 orchestrator a TLS router with the run's access control, the agents its clients) and plain
@@ -71,11 +72,24 @@ class Median:
     def __init__(self, meters: list[TickMeter]) -> None:
         self.rates = sorted(meter.rate() for meter in meters)
         self.cpu = statistics.median(meter.cpu_per_tick() for meter in meters)
+        self.orchestrator_cpu = statistics.median(meter.own_cpu_per_tick() for meter in meters)
+        self.agents_cpu = statistics.median(meter.children_cpu_per_tick() for meter in meters)
         self.rate = statistics.median(self.rates)
         self.cores_busy = statistics.median(meter.cores_busy() for meter in meters)
 
+    def split(self) -> str:
+        """Where the CPU goes: the orchestrator's process and the agents' together (medians)."""
+        return f"orchestrator {1e6 * self.orchestrator_cpu:.0f}, agents {1e6 * self.agents_cpu:.0f}"
+
     def spread(self) -> str:
         return "" if len(self.rates) < 2 else f" (runs {self.rates[0]:.0f}-{self.rates[-1]:.0f})"
+
+
+def paired_excess(runs: list[TickMeter], barriers: list[TickMeter], alone: list[TickMeter]) -> list[float]:
+    """Per round, the co-simulation's CPU a tick over the barrier's of the same round, in units
+    of that round's in-process CPU: a slow spell of the machine shifts a round's three alike."""
+    return [(run.cpu_per_tick() - barrier.cpu_per_tick()) / one.cpu_per_tick()
+            for run, barrier, one in zip(runs, barriers, alone)]
 
 
 def main() -> None:
@@ -103,19 +117,22 @@ def main() -> None:
             runs = {secure: Median(meters[f"secure={secure}"]) for secure in variants}
             budget = barrier.cpu + 1.2 * alone.cpu
             print(f"{config.name:12s} {n} agent processes; bare barrier (plain peers) {barrier.rate:6.0f} ticks/s{barrier.spread()}, "
-                  f"CPU per tick {1e6 * barrier.cpu:5.0f} us, cores busy {barrier.cores_busy:.2f} of {os.cpu_count()}")
+                  f"CPU per tick {1e6 * barrier.cpu:5.0f} us ({barrier.split()}), cores busy {barrier.cores_busy:.2f} "
+                  f"of {os.cpu_count()}")
             for secure, run in runs.items():
                 label = "TLS + ACL (router, clients)" if secure else "plain (peer mesh)"
                 print(
                     f"{'':12s} co-simulation {label:28s} {run.rate:6.0f} ticks/s{run.spread()}, ratio to barrier "
-                    f"{run.rate / barrier.rate:5.1%} (goal >= 80 %); CPU per tick {1e6 * run.cpu:5.0f} us; "
+                    f"{run.rate / barrier.rate:5.1%} (goal >= 80 %); CPU per tick {1e6 * run.cpu:5.0f} us ({run.split()}); "
                     f"cores busy {run.cores_busy:.2f}"
                 )
+                over = paired_excess(meters[f"secure={secure}"], meters["barrier"], meters["alone"])
                 print(
                     f"{'':12s}   CPU per tick {1e6 * run.cpu:5.0f} us against the barrier's plus 1.2x in process "
                     f"({1e6 * barrier.cpu:.0f} + 1.2 x {1e6 * alone.cpu:.0f} = {1e6 * budget:.0f} us): "
-                    f"{'met' if run.cpu <= budget else 'not met'}; over the barrier "
-                    f"{(run.cpu - barrier.cpu) / alone.cpu:.1f}x the in-process CPU"
+                    f"{'met' if run.cpu <= budget else 'not met'}; over the barrier, round by round, "
+                    f"{', '.join(f'{x:.1f}' for x in over)}x the in-process CPU: median {statistics.median(over):.1f}x "
+                    f"(goal <= 1.2x)"
                 )
             if len(runs) == 2:
                 print(f"{'':12s} TLS costs {runs[True].cpu / runs[False].cpu - 1:+.1%} CPU per tick, "
