@@ -82,12 +82,13 @@ class _StepChannels:
     edges: Any  # None in a run without edges
 
     def log(self, log_time: int, records: list[bytes], transforms: bytes, fleet: bytes, edges: bytes) -> None:
+        # log_time positional: a keyword costs the native call a quarter of a microsecond.
         for channel, record in zip(self.records, records):
-            channel.log(record, log_time=log_time)
-        self.tf.log(transforms, log_time=log_time)
-        self.fleet.log(fleet, log_time=log_time)
+            channel.log(record, log_time)
+        self.tf.log(transforms, log_time)
+        self.fleet.log(fleet, log_time)
         if self.edges is not None:
-            self.edges.log(edges, log_time=log_time)
+            self.edges.log(edges, log_time)
 
 
 class _OneStep:
