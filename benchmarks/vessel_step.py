@@ -9,7 +9,7 @@ every control law), the plant (`step` of every plant) and the rest: the agent cy
 record packing, the fleet evaluation, the recorder and its history. Best of `--repeat` each.
 Goal: at most 20 us per vessel-step, flat in fleet size.
 
-    python benchmarks/vessel_step.py [--sizes 8 32 96] [--duration 60] [--repeat 3]
+    python benchmarks/vessel_step.py [--sizes 8 32 96] [--duration 60] [--repeat 3] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -91,13 +91,16 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=[8, 32, 96])
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario override for every size (e.g. log.flush_every=20), as `cosim run --set`")
     args = parser.parse_args()
     print(f"us per vessel-step (best of {args.repeat}), {args.duration:g} s runs; goal <= 20, flat in fleet size")
     print(f"{'vessels':>7} {'with log':>9} {'no log':>7} {'law':>6} {'plant':>6} {'rest':>6}  shares of the logless figure")
     with tempfile.TemporaryDirectory() as folder:
         for size in args.sizes:
             scenario = load_scenario(
-                CONFIGS / "fleet100.yaml", [f"fleet.count={size}", f"time.duration={args.duration}", "time.control_step=0.1", "log.figures=false"]
+                CONFIGS / "fleet100.yaml",
+                [f"fleet.count={size}", f"time.duration={args.duration}", "time.control_step=0.1", "log.figures=false", *args.set],
             )
             plan = make_plan(scenario)
             steps = plan.ticks * size
