@@ -18,21 +18,24 @@ C_EXTENSIONS = [
 ]
 
 # What every vessel runs at every tick, compiled by mypyc from its Python source, which stays
-# the one definition (a source edited since is run as source: agents/compiled.py).
-COMPILED_MODULES = [
-    "agents/cpf/law.py",
-    "agents/paths.py",
-    "agents/vessel_agent.py",
-    "agents/records.py",
-    "cosim/transport/protocol.py",
-    "cosim/transport/lockstep.py",
-    "cosim/transport/inprocess.py",
-    "cosim/transport/links.py",
-    "cosim/transport/frames.py",
-    "cosim/transport/sources.py",
-    "cosim/transport/zenoh_session.py",
-    "cosim/transport/zenoh_agent.py",
-]
+# the one definition (a source edited since is run as source: agents/compiled.py). One shared
+# library per package, so that each holds one copy of mypyc's runtime (a library per module
+# held one each: a tick then ran through a dozen copies of the same helpers, cache lines it
+# loads again in every agent process) and its modules call each other directly; a package is
+# compiled or run from source as a whole either way.
+COMPILED_GROUPS = {
+    "agents.mypyc_group": ["agents/cpf/law.py", "agents/paths.py", "agents/vessel_agent.py", "agents/records.py"],
+    "cosim.transport.mypyc_group": [
+        "cosim/transport/protocol.py",
+        "cosim/transport/lockstep.py",
+        "cosim/transport/inprocess.py",
+        "cosim/transport/links.py",
+        "cosim/transport/frames.py",
+        "cosim/transport/sources.py",
+        "cosim/transport/zenoh_session.py",
+        "cosim/transport/zenoh_agent.py",
+    ],
+}
 
 
 # The build sees no installed package (numpy, zenoh, ... are typed as Any): it runs before the
@@ -41,7 +44,9 @@ ISOLATED_TYPES = ["--no-site-packages", "--ignore-missing-imports"]
 
 
 def compiled_modules() -> list[Extension]:
-    extensions = mypycify([*ISOLATED_TYPES, *COMPILED_MODULES], opt_level="3", separate=True)
+    modules = [module for group in COMPILED_GROUPS.values() for module in group]
+    groups = [(files, name) for name, files in COMPILED_GROUPS.items()]
+    extensions = mypycify([*ISOLATED_TYPES, *modules], opt_level="3", separate=groups)
     for extension in extensions:
         extension.extra_compile_args = [*extension.extra_compile_args, *STRICT_FLOATS]
     return extensions
