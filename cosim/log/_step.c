@@ -45,7 +45,8 @@ enum {
 
 typedef struct {
     double x, y, qz, qw;
-    bool drawn; /* its pose is finite */
+    size_t translation, rotation, body; /* encoded sizes, from the first pass to the second */
+    bool drawn;                         /* its pose is finite */
 } Frame;
 
 typedef struct {
@@ -203,10 +204,12 @@ static PyObject *StepBytes_transforms(StepBytes *self, PyObject *const *args, Py
         frame->y = y;
         frame->qz = sin(half);
         frame->qw = cos(half);
-        size_t translation = doubles_size(x, y), rotation = doubles_size(frame->qz, frame->qw);
-        size_t body = 1 + varint_size(stamp) + stamp + names + string_field_size(PyTuple_GET_ITEM(self->children, v)) +
-                      1 + varint_size(translation) + translation + 1 + varint_size(rotation) + rotation;
-        total += 1 + varint_size(body) + body;
+        frame->translation = doubles_size(x, y);
+        frame->rotation = doubles_size(frame->qz, frame->qw);
+        frame->body = 1 + varint_size(stamp) + stamp + names + string_field_size(PyTuple_GET_ITEM(self->children, v)) +
+                      1 + varint_size(frame->translation) + frame->translation + 1 + varint_size(frame->rotation) +
+                      frame->rotation;
+        total += 1 + varint_size(frame->body) + frame->body;
     }
     PyBuffer_Release(&view);
 
@@ -219,11 +222,8 @@ static PyObject *StepBytes_transforms(StepBytes *self, PyObject *const *args, Py
         if (!frame->drawn)
             continue;
         PyObject *child = PyTuple_GET_ITEM(self->children, v);
-        size_t translation = doubles_size(frame->x, frame->y), rotation = doubles_size(frame->qz, frame->qw);
-        size_t body = 1 + varint_size(stamp) + stamp + names + string_field_size(child) +
-                      1 + varint_size(translation) + translation + 1 + varint_size(rotation) + rotation;
         *out++ = TAG_TRANSFORMS;
-        out = put_varint(out, body);
+        out = put_varint(out, frame->body);
         *out++ = TAG_TIMESTAMP;
         out = put_varint(out, stamp);
         if (sec) {
@@ -237,13 +237,13 @@ static PyObject *StepBytes_transforms(StepBytes *self, PyObject *const *args, Py
         out = put_string(out, TAG_PARENT, self->parent);
         out = put_string(out, TAG_CHILD, child);
         *out++ = TAG_TRANSLATION;
-        out = put_varint(out, translation);
+        out = put_varint(out, frame->translation);
         if (frame->x != 0.0)
             out = put_double(out, TAG_X, frame->x);
         if (frame->y != 0.0)
             out = put_double(out, TAG_Y, frame->y);
         *out++ = TAG_ROTATION;
-        out = put_varint(out, rotation);
+        out = put_varint(out, frame->rotation);
         if (frame->qz != 0.0)
             out = put_double(out, TAG_QZ, frame->qz);
         if (frame->qw != 0.0)
