@@ -23,6 +23,7 @@ from typing import Any
 
 from cosim.assembly import build_agents, close_agents
 from cosim.config.loading import load_scenario
+from cosim.errors import CosimError
 from cosim.locations import CONFIGS
 from cosim.plan import RunPlan, make_plan
 from cosim.run import open_log
@@ -94,15 +95,20 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="a scenario override for every size (e.g. log.flush_every=20), as `cosim run --set`")
     args = parser.parse_args()
+    try:  # a bad --set is named before anything runs
+        plans = {
+            size: make_plan(load_scenario(
+                CONFIGS / "fleet100.yaml",
+                [f"fleet.count={size}", f"time.duration={args.duration}", "time.control_step=0.1", "log.figures=false", *args.set],
+            ))
+            for size in args.sizes
+        }
+    except CosimError as error:
+        parser.error(str(error))
     print(f"us per vessel-step (best of {args.repeat}), {args.duration:g} s runs; goal <= 20, flat in fleet size")
     print(f"{'vessels':>7} {'with log':>9} {'no log':>7} {'law':>6} {'plant':>6} {'rest':>6}  shares of the logless figure")
     with tempfile.TemporaryDirectory() as folder:
-        for size in args.sizes:
-            scenario = load_scenario(
-                CONFIGS / "fleet100.yaml",
-                [f"fleet.count={size}", f"time.duration={args.duration}", "time.control_step=0.1", "log.figures=false", *args.set],
-            )
-            plan = make_plan(scenario)
+        for size, plan in plans.items():
             steps = plan.ticks * size
             per = {mode: min((loop(plan, Path(folder), mode) for _ in range(args.repeat)), key=lambda r: r[0])
                    for mode in ("log", "discard", "split")}
