@@ -99,6 +99,8 @@ def main() -> None:
                         help="the co-simulation over TLS with access control, plain, or both (default)")
     parser.add_argument("--rounds", type=int, default=3, help="runs of every case, interleaved; medians reported")
     args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error(f"--rounds {args.rounds}: expected at least 1")
     variants = {"both": (True, False), "on": (True,), "off": (False,)}[args.tls]
     print(f"medians of {args.rounds} interleaved rounds, {args.ticks} ticks each")
     with tempfile.TemporaryDirectory() as folder:
