@@ -24,7 +24,13 @@ C_EXTENSIONS = [
 # loads again in every agent process) and its modules call each other directly; a package is
 # compiled or run from source as a whole either way.
 COMPILED_GROUPS = {
-    "agents.mypyc_group": ["agents/cpf/law.py", "agents/paths.py", "agents/vessel_agent.py", "agents/records.py"],
+    "agents.mypyc_group": [
+        "agents/cpf/law.py",
+        "agents/cpf/controller.py",
+        "agents/paths.py",
+        "agents/vessel_agent.py",
+        "agents/records.py",
+    ],
     "cosim.transport.mypyc_group": [
         "cosim/transport/protocol.py",
         "cosim/transport/lockstep.py",

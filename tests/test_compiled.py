@@ -55,7 +55,7 @@ def _records(tmp_path: Path, name: str, from_source: bool) -> tuple[str, list[st
 
 def test_the_install_compiled_the_law() -> None:
     sources = compiled_sources(Path(agents.__file__).parent, "agents")
-    assert {"agents.cpf.law", "agents.paths", "agents.vessel_agent"} <= set(sources)
+    assert {"agents.cpf.law", "agents.cpf.controller", "agents.paths", "agents.vessel_agent"} <= set(sources)
     if agents.cpf.law.__file__.endswith(".py"):
         pytest.skip("agents runs from source here (edited since `pip install -e .`, or AGENTS_FROM_SOURCE=1)")
     assert agents.cpf.law.__file__.endswith(EXTENSION)

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from array import array
 from collections.abc import Sequence
+from typing import ClassVar
 
 from agents.cpf.law import CpfGains, CpfLaw, HeldPlant, Rates, lyapunov_V3
 from agents.cpf.settings import CpfVesselSettings, EvaluationTruth, NeighbourData
@@ -94,7 +95,8 @@ class CpfController:
     message_size = CPF_MESSAGE_SIZE
     #: Carry the held xi_j forward by the own xi's progress since the exchange (see the module
     #: docstring). False holds them as received: for comparison only (benchmarks/multirate.py).
-    carry_neighbours_forward = True
+    #: A class variable, so that the comparison switches it for every controller, compiled or not.
+    carry_neighbours_forward: ClassVar[bool] = True
 
     def __init__(
         self,
