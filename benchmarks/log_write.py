@@ -1,5 +1,6 @@
 """Run-log encodings side by side: microseconds per step to write and to read back, three vessels,
-6000 steps, the paper's record layout, flushed every 10 steps (the scenario default).
+6000 steps, the paper's record layout, flushed every 10 steps (the scenario default), every file's
+chunks compressed alike (`--compression`, default as the run's log: none).
 
 - old: JSON records and JSON Foxglove messages through the pure-Python `mcap` writer (format 1,
   what the log was before the Foxglove SDK);
@@ -13,11 +14,13 @@
 Reading: the old file by the `mcap` reader and orjson into arrays, the new one by `load_run`
 (one numpy view per channel). Every figure is the best of three in this process.
 
-    python benchmarks/log_write.py
+    python benchmarks/log_write.py [--compression none|lz4|zstd]
 """
 
 from __future__ import annotations
 
+import argparse
+import functools
 import math
 import tempfile
 import time
@@ -28,13 +31,13 @@ import foxglove as sdk
 import numpy as np
 import orjson
 from foxglove.channels import FrameTransformsChannel
-from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from cosim.log.reader import load_run
-from cosim.log.writer import RunLogWriter
+from cosim.log.writer import COMPRESSIONS, RunLogWriter
 
 STEPS = 6000
 FLUSH_EVERY = 10
@@ -48,6 +51,8 @@ RECORD = sum(FIELDS.values())
 OFFSETS = dict(zip(FIELDS, np.cumsum([0, *FIELDS.values()]).tolist()))
 
 Step = tuple[int, float, list[float], list[float], list[float]]
+# The pure-Python writer's name for each of the run log's compressions.
+OLD_COMPRESSIONS = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}
 
 
 def packed_steps() -> list[Step]:
@@ -92,10 +97,10 @@ def json_step(tick: int, t: float, vessels: list[float], fleet: list[float], edg
     return payloads, transforms
 
 
-def write_old(path: Path, steps: list[Step]) -> float:
+def write_old(compression: str, path: Path, steps: list[Step]) -> float:
     start = time.perf_counter()
     with open(path, "wb") as stream:
-        writer = Writer(stream, chunk_size=2**62, compression=CompressionType.LZ4)
+        writer = Writer(stream, chunk_size=2**62, compression=OLD_COMPRESSIONS[compression])
         writer.start(profile="", library="bench")
         schema = writer.register_schema("record", "jsonschema", b'{"type":"object"}')
         channels = [writer.register_channel(f"/c{k}", "json", schema) for k in range(len(VESSELS) + 1 + len(EDGES))]
@@ -123,10 +128,10 @@ def sdk_transforms(log_time: int, parent: str, poses: list[tuple[str, float, flo
     ])
 
 
-def write_json_sdk(path: Path, steps: list[Step]) -> float:
+def write_json_sdk(compression: str, path: Path, steps: list[Step]) -> float:
     start = time.perf_counter()
     context = sdk.Context()
-    options = MCAPWriteOptions(compression=MCAPCompression.Lz4, chunk_size=None, profile="")
+    options = MCAPWriteOptions(compression=COMPRESSIONS[compression], chunk_size=None, profile="")
     with sdk.open_mcap(path, context=context, writer_options=options) as writer:
         schema = sdk.Schema(name="record", encoding="jsonschema", data=b'{"type":"object"}')
         channels = [sdk.Channel(f"/c{k}", schema=schema, message_encoding="json", context=context).base
@@ -144,10 +149,10 @@ def write_json_sdk(path: Path, steps: list[Step]) -> float:
     return time.perf_counter() - start
 
 
-def write_run_log(path: Path, steps: list[Step]) -> float:
+def write_run_log(compression: str, path: Path, steps: list[Step]) -> float:
     arrays = [(tick, t, np.array(vessels), fleet, np.array(edges)) for tick, t, vessels, fleet, edges in steps]
     start = time.perf_counter()  # the values as the recorder hands them over: arrays
-    with RunLogWriter(path, **writer_arguments()) as log:
+    with RunLogWriter(path, **writer_arguments(), compression=compression) as log:
         for tick, t, vessels, fleet, edges in arrays:
             log.write_packed_step(tick, t, vessels, fleet, edges)
     return time.perf_counter() - start
@@ -180,13 +185,16 @@ def best(run: Callable[[Path, list[Step]], float], folder: Path, name: str, step
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--compression", choices=list(COMPRESSIONS), default="none", help="of every file's chunks")
+    compression = parser.parse_args().compression
     steps = packed_steps()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        old, old_file = best(write_old, folder, "old", steps)
-        json_sdk, json_file = best(write_json_sdk, folder, "json-sdk", steps)
-        ours, ours_file = best(write_run_log, folder, "ros1", steps)
+        old, old_file = best(functools.partial(write_old, compression), folder, "old", steps)
+        json_sdk, json_file = best(functools.partial(write_json_sdk, compression), folder, "json-sdk", steps)
+        ours, ours_file = best(functools.partial(write_run_log, compression), folder, "ros1", steps)
         read_json = min(read_old(old_file) for _ in range(3))
         read_ours = min(read_new(ours_file) for _ in range(3))
         rows = [
@@ -194,7 +202,8 @@ def main() -> None:
             ("JSON through the SDK", json_sdk, read_json, json_file.stat().st_size),
             ("ROS 1 flat through the SDK (RunLogWriter)", ours, read_ours, ours_file.stat().st_size),
         ]
-    print(f"{STEPS} steps x {len(VESSELS)} vessels, {len(EDGES)} edges, flushed every {FLUSH_EVERY} steps, best of 3")
+    print(f"{STEPS} steps x {len(VESSELS)} vessels, {len(EDGES)} edges, flushed every {FLUSH_EVERY} steps,"
+          f" chunks compressed: {compression}, best of 3")
     print(f"{'encoding':44} {'write us/step':>14} {'read us/step':>13} {'file MB':>8}")
     for name, write, read, size in rows:
         print(f"{name:44} {1e6 * write / STEPS:14.1f} {1e6 * read / STEPS:13.1f} {size / 1e6:8.2f}")

@@ -85,6 +85,7 @@ def open_log(
         paths=path_drawings(plan),
         edge_payload_length=plan.message_size,
         flush_every=scenario.log.flush_every,
+        compression=scenario.log.compression,
         edge_sources={(a, b): sessions[a] for a, b in plan.edges if a in sessions} if sessions else None,
         edge_fields=None if plan.links is None or not plan.edges else LINK_EDGE_FIELDS,
         norm_fields=[name for name, length in plan.logged_fields.items() if length > 1],

@@ -71,6 +71,12 @@ def test_choice_out_of_a_fixed_set() -> None:
     )
 
 
+def test_log_compression_out_of_its_set() -> None:
+    assert error_of("x.yaml", THREE_VESSELS + "log: {compression: gzip}\n") == (
+        "x.yaml: log.compression: expected 'none', 'lz4' or 'zstd', got 'gzip'"
+    )
+
+
 def test_missing_required_key() -> None:
     text = THREE_VESSELS.replace("{id: v3, path: {type: circle, radius: 50.0}}", "{id: v3}")
     assert error_of("x.yaml", text) == "x.yaml: vessels[2].path: required key is missing"

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
 from cosim.errors import CosimError
@@ -283,6 +285,29 @@ def test_a_torn_last_chunk_is_dropped(tmp_path):
     recovered = load_run(torn)
     assert not recovered.complete
     assert_steps_match(recovered, range(9))
+
+
+@pytest.mark.parametrize("compression, stored_as", [("none", ""), ("lz4", "lz4"), ("zstd", "zstd")])
+def test_chunks_are_compressed_as_asked_and_read_back_whole_or_torn(tmp_path, compression, stored_as):
+    path, torn, sizes = tmp_path / "run.mcap", tmp_path / "torn.mcap", []
+    with RunLogWriter(**synthetic.writer_arguments(path), flush_every=5, compression=compression) as log:
+        for tick in range(23):
+            write_step(log, tick, *synthetic.step(tick))
+            if tick in (14, 19):
+                sizes.append(path.stat().st_size)
+    with path.open("rb") as stream:
+        chunks = [record for record in StreamReader(stream, emit_chunks=True).records if isinstance(record, Chunk)]
+    assert len(chunks) >= 5 and {chunk.compression for chunk in chunks} == {stored_as}
+    assert_steps_match(load_run(path), range(23))
+    torn.write_bytes(path.read_bytes()[: sum(sizes) // 2])  # the fourth chunk cut short
+    assert_steps_match(load_run(torn), range(15))
+
+
+def test_an_unknown_compression_is_refused_before_any_file(tmp_path):
+    path = tmp_path / "run.mcap"
+    with pytest.raises(ValueError, match=r"^compression is 'gzip', expected one of 'none', 'lz4', 'zstd'$"):
+        RunLogWriter(**synthetic.writer_arguments(path), compression="gzip")
+    assert not path.exists()
 
 
 def start_helper(path: Path) -> subprocess.Popen:

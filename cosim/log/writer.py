@@ -8,8 +8,8 @@ encoded in C as the SDK's encoder does, `cosim/log/_step.c`), the project's reco
 binary with ROS 1 schemas (`cosim.log.schemas`): a record per vessel, the fleet's, and one for
 every edge's message together. With a `LiveView` every message also goes to its server.
 
-Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks end only
-where a step ends (no size limit), and every `flush_every` steps the chunk is finished and
+Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks (stored
+uncompressed unless asked: `COMPRESSIONS`) end only where a step ends (no size limit), and every `flush_every` steps the chunk is finished and
 handed to the OS, so a killed run leaves a file whose linear scan recovers every step up to the
 last flush. `finish_on_signals` turns SIGTERM/SIGINT into a clean close (summary and footer
 written).
@@ -47,10 +47,10 @@ LIBRARY = f"cosim-fleet {__version__}"
 _POSE_FIELDS = ("x", "y", "psi")
 _RESERVED_FIELDS = ("tick", "t")
 _STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
-# Chunks hold one or a few steps (a few kB each): lz4 is the cheapest per chunk (zstd shrinks
-# them a little more for more write time per step). No chunk size: chunks end only in `_flush`,
-# never in the middle of a step.
-_OPTIONS = {"compression": MCAPCompression.Lz4, "chunk_size": None, "profile": ""}
+# How a chunk may be compressed (`log.compression`). The records are float64 that lz4 shrinks by
+# only about a fifth (the paper's log: 7.3 MB against 9.3) for about 1.3 us a vessel-step, so
+# chunks are stored as they are unless the scenario asks (zstd: a quarter smaller, slower still).
+COMPRESSIONS = {"none": None, "lz4": MCAPCompression.Lz4, "zstd": MCAPCompression.Zstd}
 
 
 def _offsets(fields: Mapping[str, int]) -> dict[str, int]:
@@ -145,8 +145,9 @@ class RunLogWriter:
         edge_fields: Mapping[str, int] | None = None,
         norm_fields: Sequence[str] = (),
         live: LiveView | None = None,
+        compression: str = "none",
     ) -> None:
-        """`edge_fields`: scalar fields every edge message has after its `value` (a run with
+        """`compression`: of every chunk, one of `COMPRESSIONS`. `edge_fields`: scalar fields every edge message has after its `value` (a run with
         link models: `sent`, `delivered`, `dropped` and `age`), given per edge after its payload
         in a packed step. `norm_fields`: vector vessel fields whose Euclidean norm the vessel
         record also carries (as `<name>_norm`, for Foxglove's plots; the reader leaves it out).
@@ -157,6 +158,8 @@ class RunLogWriter:
         try:
             self._check_layout(vessel_ids, edges, vessel_fields, fleet_fields, paths, edge_payload_length,
                                flush_every, edge_sources, edge_fields, norm_fields)
+            if compression not in COMPRESSIONS:
+                raise ValueError(f"compression is {compression!r}, expected one of {', '.join(map(repr, COMPRESSIONS))}")
         except BaseException:
             self._stop_live()
             raise
@@ -183,9 +186,9 @@ class RunLogWriter:
             self._context = sdk.Context()
             # By path the SDK writes the file itself: through a Python stream every record a flush
             # writes is a call into Python (some 40 % more a flush).
-            self._mcap = sdk.open_mcap(
-                self.path, allow_overwrite=True, context=self._context, writer_options=MCAPWriteOptions(**_OPTIONS)
-            )
+            # No chunk size: chunks end only in `_flush`, never in the middle of a step.
+            options = MCAPWriteOptions(compression=COMPRESSIONS[compression], chunk_size=None, profile="")
+            self._mcap = sdk.open_mcap(self.path, allow_overwrite=True, context=self._context, writer_options=options)
         except BaseException:
             self._stop_live()
             raise
