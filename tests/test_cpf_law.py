@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from agents.cpf.fleet import CpfFleet
 from agents.cpf.law import (
     CpfGains,
     CpfLaw,
@@ -404,3 +405,27 @@ def test_integrate_equals_plain_rk4_of_all_eight_states_bit_for_bit(path_index):
     fast = law.integrate(held, c.tolist(), law.terms_held(held, c.tolist(), neighbour_xi).c_dot, neighbour_xi, h)
     assert all(type(value) is float for value in fast)
     assert np.array(fast).tobytes() == y.tobytes()
+
+
+@pytest.mark.parametrize("n, topology", [(1, "line"), (3, "line"), (5, "ring"), (8, "star"), (6, "complete")])
+def test_fleet_measures_from_packed_records_match_the_edge_sums(n, topology):
+    """theta'theta = xi' L xi = sum over edges (xi_i - xi_j)^2 (L = G G^T), so V_c of eq. 20 is
+    computed here from the edges alone, and theta checked by its definition G^T xi."""
+    rng = np.random.default_rng(n)
+    edges = topology_edges(topology, n)
+    d, e = rng.uniform(0.005, 0.05, n).tolist(), rng.uniform(0.05, 0.5, n).tolist()
+    fleet = CpfFleet(n, edges, d, e)
+    stride = 7  # each vessel's record: padding around its xi, zeta and V3
+    where = [{"xi": slice(i * stride + 1, i * stride + 2), "zeta": slice(i * stride + 3, i * stride + 4),
+              "V3": slice(i * stride + 6, i * stride + 7)} for i in range(n)]
+    evaluate = fleet.packed(where)
+    for _ in range(5):
+        values = rng.normal(size=n * stride)
+        xi, zeta, V3 = (values[[w[name].start for w in where]] for name in ("xi", "zeta", "V3"))
+        *theta, V_c = evaluate(memoryview(values))
+        assert len(theta) == n - 1 == fleet.fields["theta"]
+        np.testing.assert_allclose(theta, fleet.G.T @ xi, rtol=1e-12, atol=1e-14)
+        expected = (sum(d_i / e_i * v for d_i, e_i, v in zip(d, e, V3))
+                    + 0.5 * sum((xi[i] - xi[j]) ** 2 for i, j in edges)
+                    + 0.5 * sum(z * z / e_i for z, e_i in zip(zeta, e)))
+        assert V_c == pytest.approx(expected, rel=1e-12, abs=1e-15)
