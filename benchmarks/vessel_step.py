@@ -6,7 +6,8 @@ start-up): with the run's MCAP log, and with a writer that discards every step (
 cost apart, as the log has its own benchmark: log_write.py). A third run with the laws and
 plants wrapped in timers splits the logless figure into the law (`control` and `advance` of
 every control law), the plant (`step` of every plant) and the rest: the agent cycle, inboxes,
-record packing, the fleet evaluation, the recorder and its history. Best of `--repeat` each.
+record packing, the fleet evaluation, the recorder and its history. Best of `--repeat` each,
+the three runs taking turns.
 Goal: at most 20 us per vessel-step, flat in fleet size.
 
     python benchmarks/vessel_step.py [--sizes 8 32 96] [--duration 60] [--repeat 3] [--set KEY=VALUE ...]
@@ -30,6 +31,8 @@ from cosim.run import open_log
 from cosim.step_recorder import StepRecorder
 from cosim.transport.inprocess import InProcessTransport
 from cosim.transport.lockstep import drive
+
+MODES = ("log", "discard", "split")
 
 
 class DiscardingWriter:
@@ -110,8 +113,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         for size, plan in plans.items():
             steps = plan.ticks * size
-            per = {mode: min((loop(plan, Path(folder), mode) for _ in range(args.repeat)), key=lambda r: r[0])
-                   for mode in ("log", "discard", "split")}
+            runs: dict[str, list[tuple[float, float, float]]] = {mode: [] for mode in MODES}
+            for _ in range(args.repeat):  # the modes in turn, so that a slow spell of the machine hits them alike
+                for mode in MODES:
+                    runs[mode].append(loop(plan, Path(folder), mode))
+            per = {mode: min(results, key=lambda r: r[0]) for mode, results in runs.items()}
             logged, bare = (1e6 * per[mode][0] / steps for mode in ("log", "discard"))
             law, plant = (1e6 * value / steps for value in per["split"][1:])
             rest = bare - law - plant
