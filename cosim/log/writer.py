@@ -48,8 +48,8 @@ _POSE_FIELDS = ("x", "y", "psi")
 _RESERVED_FIELDS = ("tick", "t")
 _STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 # How a chunk may be compressed (`log.compression`). The records are float64 that lz4 shrinks by
-# only about a fifth (the paper's log: 7.3 MB against 9.3) for about 1.3 us a vessel-step, so
-# chunks are stored as they are unless the scenario asks (zstd: a quarter smaller, slower still).
+# only about a fifth (the paper's log: 7.3 MB against 9.3) for a fifth more time writing a step,
+# so chunks are stored as they are unless the scenario asks (zstd: a quarter smaller, slower).
 COMPRESSIONS = {"none": None, "lz4": MCAPCompression.Lz4, "zstd": MCAPCompression.Zstd}
 
 
