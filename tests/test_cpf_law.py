@@ -429,3 +429,8 @@ def test_fleet_measures_from_packed_records_match_the_edge_sums(n, topology):
                     + 0.5 * sum((xi[i] - xi[j]) ** 2 for i, j in edges)
                     + 0.5 * sum(z * z / e_i for z, e_i in zip(zeta, e)))
         assert V_c == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    # without the evaluation truth V3 is NaN: V_c is unknown, theta is not
+    values[[w["V3"].start for w in where]] = math.nan
+    *theta, V_c = evaluate(memoryview(values))
+    np.testing.assert_allclose(theta, fleet.G.T @ values[[w["xi"].start for w in where]], rtol=1e-12, atol=1e-14)
+    assert math.isnan(V_c)

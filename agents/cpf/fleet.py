@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from operator import itemgetter, mul, truediv
 
 import numpy as np
 
@@ -21,23 +22,26 @@ class CpfFleet:
 
     def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
         """theta = G^T xi and V_c = sum d_i/e_i V3_i + 1/2 theta'theta + 1/2 zeta'E^-1 zeta from
-        one tick's flat values (vessel i's field f at `values[where[i][f]]`).
-
-        It runs every tick on the orchestrator's critical path, where a numpy call costs more
-        than its arithmetic for fleets of a few vessels: so one gather of (xi, zeta, V3) and one
-        product with a matrix made here, y = (theta, zeta_i / sqrt(e_i), sum d_i/e_i V3_i), and
-        V_c = y_last + 1/2 |y without its last|^2."""
-        n = len(where)
-        positions = np.array([scalar_position(w, name) for name in ("xi", "zeta", "V3") for w in where], dtype=np.intp)
-        e = np.array(self.e)
-        terms = np.zeros((2 * n, 3 * n))
-        terms[: n - 1, :n] = self.G.T
-        terms[n - 1 : 2 * n - 1, n : 2 * n] = np.diag(1.0 / np.sqrt(e))
-        terms[2 * n - 1, 2 * n :] = np.array(self.d) / e
+        one tick's flat values (vessel i's field f at `values[where[i][f]]`), in plain floats:
+        it runs every tick on the orchestrator's critical path."""
+        xi_of, zeta_of, V3_of = (_getter([scalar_position(w, name) for w in where]) for name in ("xi", "zeta", "V3"))
+        G_T = self.G.T
+        e = self.e
+        weights = [d_i / e_i for d_i, e_i in zip(self.d, e)]
 
         def evaluate(values: Sequence[float]) -> list[float]:
-            y = terms @ np.asarray(values, dtype=np.float64)[positions]
-            quadratic = y[:-1]
-            return [*y[: n - 1].tolist(), float(y[-1] + 0.5 * (quadratic @ quadratic))]
+            theta = (G_T @ np.array(xi_of(values))).tolist()
+            zeta = zeta_of(values)
+            path_following = sum(map(mul, weights, V3_of(values)))
+            speed = sum(map(truediv, map(mul, zeta, zeta), e))
+            return [*theta, path_following + 0.5 * sum(map(mul, theta, theta)) + 0.5 * speed]
 
         return evaluate
+
+
+def _getter(positions: Sequence[int]) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    """values -> the tuple of values at `positions` (itemgetter, which gives a bare value for one)."""
+    if len(positions) == 1:
+        (position,) = positions
+        return lambda values: (values[position],)
+    return itemgetter(*positions)
