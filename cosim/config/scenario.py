@@ -285,8 +285,8 @@ class LogSpec(StrictModel):
 
     path: Text = "runs/{name}-{run_id}.mcap"
     flush_every: PositiveInt = 10
-    # Of the file's chunks: float64 records shrink little (lz4 about 20 %, zstd 27 %), and
-    # compressing costs the loop more than the bytes saved (cosim.log.writer.COMPRESSIONS).
+    # Of the file's chunks: float64 records shrink little (lz4 about 20 %, zstd 27 %) for a
+    # fifth more time writing each step (cosim.log.writer.COMPRESSIONS).
     compression: Literal["none", "lz4", "zstd"] = "none"
     figures: Flag = True
 

@@ -9,8 +9,8 @@ binary with ROS 1 schemas (`cosim.log.schemas`): a record per vessel, the fleet'
 every edge's message together. With a `LiveView` every message also goes to its server.
 
 Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks (stored
-uncompressed unless asked: `COMPRESSIONS`) end only where a step ends (no size limit), and every `flush_every` steps the chunk is finished and
-handed to the OS, so a killed run leaves a file whose linear scan recovers every step up to the
+uncompressed unless asked: `COMPRESSIONS`) end only where a step ends (no size limit), and
+every `flush_every` steps the chunk is finished and handed to the OS, so a killed run leaves a file whose linear scan recovers every step up to the
 last flush. `finish_on_signals` turns SIGTERM/SIGINT into a clean close (summary and footer
 written).
 """
@@ -147,9 +147,9 @@ class RunLogWriter:
         live: LiveView | None = None,
         compression: str = "none",
     ) -> None:
-        """`compression`: of every chunk, one of `COMPRESSIONS`. `edge_fields`: scalar fields every edge message has after its `value` (a run with
-        link models: `sent`, `delivered`, `dropped` and `age`), given per edge after its payload
-        in a packed step. `norm_fields`: vector vessel fields whose Euclidean norm the vessel
+        """`compression`: of every chunk, one of `COMPRESSIONS`. `edge_fields`: scalar fields
+        every edge message has after its `value` (a run with link models: `sent`, `delivered`,
+        `dropped` and `age`), given per edge after its payload in a packed step. `norm_fields`: vector vessel fields whose Euclidean norm the vessel
         record also carries (as `<name>_norm`, for Foxglove's plots; the reader leaves it out).
         `live`: a server to show the run on as well (every step, or at most
         `cosim.log.live.STEPS_PER_SECOND` a second); the writer stops it on closing."""
