@@ -10,9 +10,9 @@ every edge's message together. With a `LiveView` every message also goes to its 
 
 Timestamps are simulation time (log_time = publish_time = round(t * 1e9) ns). Chunks (stored
 uncompressed unless asked: `COMPRESSIONS`) end only where a step ends (no size limit), and
-every `flush_every` steps the chunk is finished and handed to the OS, so a killed run leaves a file whose linear scan recovers every step up to the
-last flush. `finish_on_signals` turns SIGTERM/SIGINT into a clean close (summary and footer
-written).
+every `flush_every` steps the chunk is finished and handed to the OS, so a killed run leaves a
+file whose linear scan recovers every step up to the last flush. `finish_on_signals` turns
+SIGTERM/SIGINT into a clean close (summary and footer written).
 """
 
 from __future__ import annotations
