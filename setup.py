@@ -10,11 +10,12 @@ from setuptools import Extension, setup
 
 STRICT_FLOATS = ["-ffp-contract=off"]
 
-# Hot paths in one C call each: the plain RK4 macro step of a model-exchange FMU, and the
-# bytes of a logged step.
+# Hot paths in one C call each: the plain RK4 macro step of a model-exchange FMU, the bytes
+# of a logged step, and the fleet's cooperation measures of a tick.
 C_EXTENSIONS = [
     Extension("cosim.plant._rk4", ["cosim/plant/_rk4.c"], extra_compile_args=[*STRICT_FLOATS, "-O2"]),
     Extension("cosim.log._step", ["cosim/log/_step.c"], extra_compile_args=[*STRICT_FLOATS, "-O2"]),
+    Extension("agents.cpf._measures", ["agents/cpf/_measures.c"], extra_compile_args=[*STRICT_FLOATS, "-O2"]),
 ]
 
 # What every vessel runs at every tick, compiled by mypyc from its Python source, which stays

@@ -434,3 +434,28 @@ def test_fleet_measures_from_packed_records_match_the_edge_sums(n, topology):
     *theta, V_c = evaluate(memoryview(values))
     np.testing.assert_allclose(theta, fleet.G.T @ values[[w["xi"].start for w in where]], rtol=1e-12, atol=1e-14)
     assert math.isnan(V_c)
+
+
+def test_fleet_measures_plain_and_packed_are_the_same_arithmetic():
+    """The plain path (the values of each field in vessel order) gives the packed path's bits."""
+    rng = np.random.default_rng(11)
+    fleet = CpfFleet(4, topology_edges("ring", 4), [0.01, 0.02, 0.03, 0.04], [0.1, 0.2, 0.3, 0.4])
+    where = [{"V3": slice(3 * i, 3 * i + 1), "xi": slice(3 * i + 1, 3 * i + 2), "zeta": slice(3 * i + 2, 3 * i + 3)}
+             for i in range(4)]
+    values = rng.normal(size=12)
+    xi, zeta, V3 = (values[[w[name].start for w in where]].tolist() for name in ("xi", "zeta", "V3"))
+    packed = fleet.packed(where)(memoryview(values))
+    assert np.array(packed).tobytes() == np.array(fleet.measures(xi, zeta, V3)).tobytes()
+
+
+def test_fleet_measures_refuse_records_they_cannot_read():
+    fleet = CpfFleet(3, topology_edges("line", 3), [0.01] * 3, [0.1] * 3)
+    where = [{"xi": slice(3 * i, 3 * i + 1), "zeta": slice(3 * i + 1, 3 * i + 2), "V3": slice(3 * i + 2, 3 * i + 3)}
+             for i in range(3)]
+    with pytest.raises(ValueError, match=r"^the fleet has 3 vessels, the records 2$"):
+        fleet.packed(where[:2])
+    evaluate = fleet.packed(where)
+    with pytest.raises(ValueError, match=r"a tick's values must be at least 9 float64, got 64 bytes of format d"):
+        evaluate(memoryview(np.zeros(8)))
+    with pytest.raises(ValueError, match=r"at least 9 float64, got 36 bytes of format f"):
+        evaluate(memoryview(np.zeros(9, dtype=np.float32)))

@@ -670,13 +670,10 @@ def paper_recorder_parts(tmp_path: Path, name: str):
 
 
 def fleet_record(decoded: dict, fleet) -> dict:
-    """theta and V_c by the law's own functions, from records decoded into dicts."""
-    from agents.cpf.law import composite_Vc, cooperation_error
-
+    """theta and V_c by the fleet's own arithmetic, from records decoded into dicts."""
     records = list(decoded.values())
-    theta = cooperation_error(np.array([r["xi"] for r in records]), fleet.G)
-    zeta = np.array([r["zeta"] for r in records])
-    return {"theta": theta, "V_c": composite_Vc([r["V3"] for r in records], theta, zeta, fleet.d, fleet.e)}
+    *theta, V_c = fleet.measures([r["xi"] for r in records], [r["zeta"] for r in records], [r["V3"] for r in records])
+    return {"theta": np.array(theta), "V_c": V_c}
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered in matmul:RuntimeWarning")
