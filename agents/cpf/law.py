@@ -18,7 +18,7 @@ import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final, NamedTuple
+from typing import Final
 
 import numpy as np
 
@@ -85,20 +85,35 @@ Rates = tuple[float, float, float, float, float, float, float, float]
 PhiHat = tuple[float, float, float, float]
 
 
-class CpfTerms(NamedTuple):
-    """Everything the law computes at one instant, as plain floats."""
+class CpfTerms:
+    """Everything the law computes at one instant, as plain floats (a class, not a NamedTuple:
+    compiled, it is made without a call into the interpreter, once per law evaluation)."""
 
-    tau: tuple[float, float, float]
-    c_dot: Rates
-    z1: tuple[float, float, float]
-    z2: tuple[float, float, float]
-    alpha: tuple[float, float, float]
-    xi: float
-    zeta: float
-    mu: float
-    rho: tuple[float, float, float]
-    pi: tuple[float, float, float, float]
-    eta_d: tuple[float, float, float]
+    def __init__(
+        self,
+        tau: tuple[float, float, float],
+        c_dot: Rates,
+        z1: tuple[float, float, float],
+        z2: tuple[float, float, float],
+        alpha: tuple[float, float, float],
+        xi: float,
+        zeta: float,
+        mu: float,
+        rho: tuple[float, float, float],
+        pi: tuple[float, float, float, float],
+        eta_d: tuple[float, float, float],
+    ) -> None:
+        self.tau = tau
+        self.c_dot = c_dot
+        self.z1 = z1
+        self.z2 = z2
+        self.alpha = alpha
+        self.xi = xi
+        self.zeta = zeta
+        self.mu = mu
+        self.rho = rho
+        self.pi = pi
+        self.eta_d = eta_d
 
 
 # The plant sample of one tick as the law reads it: (x, y, psi, u, v, r, cos psi, sin psi,
