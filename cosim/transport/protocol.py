@@ -15,7 +15,7 @@ import queue
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 # A frame with this tick on an agent's record key says: "my subscribers are declared and my
 # neighbours and the orchestrator are alive; clock me". Negative, so it is never a real tick.
@@ -126,11 +126,15 @@ class EventKind(enum.Enum):
     EXITED = "exited"  # a supervised agent process ended; `source` is its vessel, `data` its last words
 
 
-class Event(NamedTuple):
-    kind: EventKind
-    source: str
-    data: bytes
-    origin: bytes = b""  # a frame's sending session id, as its attachment says (b"": none)
+class Event:
+    """One input of a loop (a class, not a NamedTuple: compiled, it is made without a call into
+    the interpreter, once per message)."""
+
+    def __init__(self, kind: EventKind, source: str, data: bytes, origin: bytes = b"") -> None:
+        self.kind = kind
+        self.source = source
+        self.data = data
+        self.origin = origin  # a frame's sending session id, as its attachment says (b"": none)
 
 
 class Mailbox:
