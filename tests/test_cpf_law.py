@@ -436,18 +436,6 @@ def test_fleet_measures_from_packed_records_match_the_edge_sums(n, topology):
     assert math.isnan(V_c)
 
 
-def test_fleet_measures_plain_and_packed_are_the_same_arithmetic():
-    """The plain path (the values of each field in vessel order) gives the packed path's bits."""
-    rng = np.random.default_rng(11)
-    fleet = CpfFleet(4, topology_edges("ring", 4), [0.01, 0.02, 0.03, 0.04], [0.1, 0.2, 0.3, 0.4])
-    where = [{"V3": slice(3 * i, 3 * i + 1), "xi": slice(3 * i + 1, 3 * i + 2), "zeta": slice(3 * i + 2, 3 * i + 3)}
-             for i in range(4)]
-    values = rng.normal(size=12)
-    xi, zeta, V3 = (values[[w[name].start for w in where]].tolist() for name in ("xi", "zeta", "V3"))
-    packed = fleet.packed(where)(memoryview(values))
-    assert np.array(packed).tobytes() == np.array(fleet.measures(xi, zeta, V3)).tobytes()
-
-
 def test_fleet_measures_refuse_records_they_cannot_read():
     fleet = CpfFleet(3, topology_edges("line", 3), [0.01] * 3, [0.1] * 3)
     where = [{"xi": slice(3 * i, 3 * i + 1), "zeta": slice(3 * i + 1, 3 * i + 2), "V3": slice(3 * i + 2, 3 * i + 3)}

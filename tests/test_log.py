@@ -670,9 +670,14 @@ def paper_recorder_parts(tmp_path: Path, name: str):
 
 
 def fleet_record(decoded: dict, fleet) -> dict:
-    """theta and V_c by the fleet's own arithmetic, from records decoded into dicts."""
+    """theta and V_c by the fleet's own arithmetic, from records decoded into dicts (laid out
+    here as every xi, then every zeta, then every V3)."""
     records = list(decoded.values())
-    *theta, V_c = fleet.measures([r["xi"] for r in records], [r["zeta"] for r in records], [r["V3"] for r in records])
+    n = len(records)
+    values = np.array([r[name] for name in ("xi", "zeta", "V3") for r in records], dtype=float)
+    where = [{"xi": slice(i, i + 1), "zeta": slice(n + i, n + i + 1), "V3": slice(2 * n + i, 2 * n + i + 1)}
+             for i in range(n)]
+    *theta, V_c = fleet.packed(where)(memoryview(values))
     return {"theta": np.array(theta), "V_c": V_c}
 
 

@@ -1,13 +1,11 @@
 """The fleet's cooperation measures of section 6, per tick: theta = G^T xi and V_c (eq. 20).
 
-Evaluated in C (`_measures.c`), term by term in index order: the orchestrator evaluates them
-every tick on the clock's critical path, and the plain path (`CpfFleet.measures`) runs the
-same arithmetic.
+Evaluated in C (`_measures.c`), every sum term by term in index order: the orchestrator
+evaluates them every tick on the clock's critical path.
 """
 
 from __future__ import annotations
 
-from array import array
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -26,19 +24,12 @@ class CpfFleet:
         self.d = tuple(float(value) for value in d)
         self.e = tuple(float(value) for value in e)
         self.fields = {"theta": n - 1, "V_c": 1}
-        self._plain = self._measures(tuple(range(3 * n)))
-
-    def _measures(self, positions: tuple[int, ...]) -> CooperationMeasures:
-        weights = np.array([d_i / e_i for d_i, e_i in zip(self.d, self.e)])
-        return CooperationMeasures(self.n, np.ascontiguousarray(self.G.T), weights, np.array(self.e), positions)
-
-    def measures(self, xi: Sequence[float], zeta: Sequence[float], V3: Sequence[float]) -> list[float]:
-        """[*theta, V_c] of one tick, from every vessel's xi, zeta and V3 in vessel order."""
-        return self._plain(array("d", [*xi, *zeta, *V3]))
 
     def packed(self, where: Sequence[Mapping[str, slice]]) -> CooperationMeasures:
         """[*theta, V_c] from one tick's flat float64 values, vessel i's field f at
         `values[where[i][f]]` (any buffer of them: a memoryview of the tick, say)."""
         if len(where) != self.n:
             raise ValueError(f"the fleet has {self.n} vessels, the records {len(where)}")
-        return self._measures(tuple(scalar_position(w, name) for name in ("xi", "zeta", "V3") for w in where))
+        positions = tuple(scalar_position(w, name) for name in ("xi", "zeta", "V3") for w in where)
+        weights = np.array([d_i / e_i for d_i, e_i in zip(self.d, self.e)])
+        return CooperationMeasures(self.n, np.ascontiguousarray(self.G.T), weights, np.array(self.e), positions)
