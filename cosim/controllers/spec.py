@@ -67,10 +67,11 @@ class FleetEvaluator(Protocol):
     #: fleet field name -> length
     fields: Mapping[str, int]
 
-    def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[Sequence[float]], list[float]]:
-        """A function from one tick's records, packed into one flat sequence (vessel i's field f
-        at `values[where[i][f]]`), to the fleet-wide quantities of that tick, flat in `fields`
-        order. The orchestrator's per-tick path, so it builds no dicts."""
+    def packed(self, where: Sequence[Mapping[str, slice]]) -> Callable[[memoryview], list[float]]:
+        """A function from one tick's records, packed into one flat memoryview of float64 (vessel
+        i's field f at `values[where[i][f]]`; index it, or read it as a buffer in C), to the
+        fleet-wide quantities of that tick, flat in `fields` order. The orchestrator's per-tick
+        path, so it builds no dicts."""
         ...
 
 
