@@ -21,16 +21,22 @@ typedef struct {
     Py_ssize_t reach;  /* 1 + the largest position: the fewest values a tick may have */
 } Measures;
 
+/* Whether a buffer holds float64 (native byte order, any of its spellings). */
+static int holds_float64(const Py_buffer *view)
+{
+    const char *format = view->format == NULL ? "B" : view->format;
+    if (format[0] == '<' || format[0] == '=' || format[0] == '@')
+        format++;
+    return view->itemsize == 8 && strcmp(format, "d") == 0;
+}
+
 /* `count` float64 from a buffer of exactly that many, into `out`. */
 static int copy_doubles(PyObject *source, Py_ssize_t count, double *out, const char *what)
 {
     Py_buffer view;
     if (PyObject_GetBuffer(source, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
         return -1;
-    const char *format = view.format == NULL ? "B" : view.format;
-    if (format[0] == '<' || format[0] == '=' || format[0] == '@')
-        format++;
-    int ok = view.itemsize == 8 && strcmp(format, "d") == 0 && view.len == count * 8;
+    int ok = holds_float64(&view) && view.len == count * 8;
     if (ok)
         memcpy(out, view.buf, (size_t)count * sizeof(double));
     else
@@ -91,10 +97,7 @@ static PyObject *Measures_call(Measures *self, PyObject *args, PyObject *kwargs)
     Py_buffer view;
     if (PyObject_GetBuffer(source, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
         return NULL;
-    const char *format = view.format == NULL ? "B" : view.format;
-    if (format[0] == '<' || format[0] == '=' || format[0] == '@')
-        format++;
-    if (view.itemsize != 8 || strcmp(format, "d") != 0 || view.len < self->reach * 8) {
+    if (!holds_float64(&view) || view.len < self->reach * 8) {
         PyErr_Format(PyExc_ValueError, "CooperationMeasures: a tick's values must be at least %zd float64, got %zd bytes of format %s",
                      self->reach, view.len, view.format == NULL ? "B" : view.format);
         PyBuffer_Release(&view);

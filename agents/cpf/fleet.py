@@ -19,7 +19,6 @@ class CpfFleet:
     """Evaluated by the orchestrator from every vessel's record of a tick."""
 
     def __init__(self, n: int, edges: Sequence[Edge], d: Sequence[float], e: Sequence[float]) -> None:
-        self.n = n
         self.G = laplacian_factor(laplacian(n, edges))
         self.d = tuple(float(value) for value in d)
         self.e = tuple(float(value) for value in e)
@@ -28,8 +27,9 @@ class CpfFleet:
     def packed(self, where: Sequence[Mapping[str, slice]]) -> CooperationMeasures:
         """[*theta, V_c] from one tick's flat float64 values, vessel i's field f at
         `values[where[i][f]]` (any buffer of them: a memoryview of the tick, say)."""
-        if len(where) != self.n:
-            raise ValueError(f"the fleet has {self.n} vessels, the records {len(where)}")
+        n = len(self.e)
+        if len(where) != n:
+            raise ValueError(f"the fleet has {n} vessels, the records {len(where)}")
         positions = tuple(scalar_position(w, name) for name in ("xi", "zeta", "V3") for w in where)
         weights = np.array([d_i / e_i for d_i, e_i in zip(self.d, self.e)])
-        return CooperationMeasures(self.n, np.ascontiguousarray(self.G.T), weights, np.array(self.e), positions)
+        return CooperationMeasures(n, np.ascontiguousarray(self.G.T), weights, np.array(self.e), positions)
