@@ -149,8 +149,9 @@ class RunLogWriter:
     ) -> None:
         """`compression`: of every chunk, one of `COMPRESSIONS`. `edge_fields`: scalar fields
         every edge message has after its `value` (a run with link models: `sent`, `delivered`,
-        `dropped` and `age`), given per edge after its payload in a packed step. `norm_fields`: vector vessel fields whose Euclidean norm the vessel
-        record also carries (as `<name>_norm`, for Foxglove's plots; the reader leaves it out).
+        `dropped` and `age`), given per edge after its payload in a packed step. `norm_fields`:
+        vector vessel fields whose Euclidean norm the vessel record also carries (as
+        `<name>_norm`, for Foxglove's plots; the reader leaves it out).
         `live`: a server to show the run on as well (every step, or at most
         `cosim.log.live.STEPS_PER_SECOND` a second); the writer stops it on closing."""
         self.path = Path(path)
